@@ -1,5 +1,6 @@
-"""Navigator cost per IMU sample on a synthetic 1-hour run, the same 15-state predict/update
-through filterpy's KalmanFilter for the ratio, and synthetic accuracy over 10 seeds.
+"""Navigator cost per IMU sample on a synthetic 1-hour run, the same filter's predict/update
+(the thesis's 15 states + the baro bias) through filterpy's KalmanFilter for the ratio, and
+synthetic accuracy over 10 seeds.
 
     python benchmarks/bench_filter.py [--seeds N] [--hours H] [--emulator] [--vehicle car]
 
@@ -79,7 +80,7 @@ def timing(hours: float, vehicle=None) -> None:
     rng = np.random.default_rng(0)
     zs = rng.normal(0, 1, (int(dur), 6))
     n_pred = int(dur * 10)
-    kf = KalmanFilter(dim_x=15, dim_z=6)
+    kf = KalmanFilter(dim_x=ekf.N_STATES, dim_z=6)
     kf.F, kf.Q, kf.H, kf.R, kf.P = phi, qd, h, r, p0.copy()
     t0 = time.process_time()
     for k in range(n_pred):
@@ -94,7 +95,7 @@ def timing(hours: float, vehicle=None) -> None:
         if k % 10 == 9:
             _, p, _ = ekf.update(p, zs[k // 10], h, r)
     t_core = time.process_time() - t0
-    print(f"15-state predict x{n_pred} + update x{n_pred // 10}: filterpy {t_fp:.2f} s, "
+    print(f"{ekf.N_STATES}-state (15 + baro bias) predict x{n_pred} + update x{n_pred // 10}: filterpy {t_fp:.2f} s, "
           f"host.estimators.ekf {t_core:.2f} s (ratio filterpy/ours {t_fp / t_core:.2f}); "
           f"Navigator total incl. mechanisation {el:.2f} s")
 

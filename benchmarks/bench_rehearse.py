@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-KEYS = ("gps_mean_m", "gps_max_m", "kalman_mean_m", "kalman_max_m", "kalman_max_settled_m",
-        "kalman_max_converged_m",
-        "smoothed_mean_m", "nees_pos_mean", "frames_lost")
+KEYS = ("gps_mean_m", "gps_max_m", "kalman_mean_m", "kalman_max_m", "kalman_first_m",
+        "kalman_max_settled_m", "kalman_mean_converged_m", "kalman_max_converged_m",
+        "converged_after_s", "smoothed_mean_m", "nees_pos_mean", "frames_lost")
 
 
 def rehearse(out: Path, scenario: str, seed: int, duration: float | None) -> dict | None:
@@ -66,6 +66,12 @@ def main() -> int:
             v = np.array([_v(r.get(k)) for r in rows])
             print(f"  {k:16s} {np.nanmean(v):8.3f} ± {np.nanstd(v):6.3f}  "
                   f"[{np.nanmin(v):.3f}, {np.nanmax(v):.3f}]")
+        from scipy.stats import chi2
+        n = len(rows)
+        print(f"  (95 % band of the mean NEES of {n} independent runs, 3 dof: "
+              f"{chi2.ppf(0.025, 3 * n) / n:.2f}..{chi2.ppf(0.975, 3 * n) / n:.2f}; "
+              "kalman_first_m is the first estimate = the INS started at the first fix, a floor "
+              "under any causal whole-run max)")
         print("  thesis table 1: GPS 11.6863 / 40.6268 m, Kalman 1.6002 / 5.9530 m")
     m = rehearse(base / "drive_outage", "drive-outage", 1, a.duration)
     if m is not None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from host.ingest import CalibrationProfile, Ingest
+from host.ingest import TUPLE_IDS, CalibrationProfile, Ingest
 from host.record import (ESTIMATES_NAME, RAW_NAME, SMOOTHED_NAME, Recorder, load_meta,
                          write_estimates_csv)
 
@@ -60,11 +60,13 @@ class HostPipeline:
     def __init__(self, navigator: Any, calibration: CalibrationProfile | None = None,
                  recorder: Recorder | None = None,
                  on_frame: Callable[[Any], None] | None = None) -> None:
-        from protocol_spec.codec import Decoder, Frame
+        from protocol_spec.codec import Decoder, Frame, frame_of_tuple
 
         self._frame_type = Frame
+        self._frame_of_tuple = frame_of_tuple
         self.navigator = navigator
-        self.decoder = Decoder()
+        # the hot messages come as plain tuples (Ingest.on_events); on_frame wants Frames
+        self.decoder = Decoder(tuples_for=TUPLE_IDS if on_frame is None else ())
         self.ingest = Ingest(navigator, calibration)
         self.recorder = recorder
         self.stats = LinkStats()
@@ -87,20 +89,30 @@ class HostPipeline:
         self.handle(self.decoder.feed(data))
 
     def handle(self, events: Any) -> None:
-        """Ingest decoder events (live: from a LinkReader that decoded and recorded the bytes)."""
-        ingest = self.ingest.on_event
+        """Ingest decoder events (live: from a LinkReader that decoded and recorded the bytes);
+        a tuple is a frame from ``Decoder(tuples_for=...)`` (host.ingest TUPLE_IDS)."""
+        if not isinstance(events, list):
+            events = list(events)
         on_frame = self.on_frame
-        frame_type = self._frame_type
-        n = 0
-        for ev in events:
-            if type(ev) is frame_type:
-                n += 1
-                ingest(ev)
-                if on_frame is not None:
-                    on_frame(ev)
-            else:
+        if on_frame is None:
+            others = self.ingest.on_events(events)
+            self.stats.frames += len(events) - len(others)
+            for ev in others:
                 self._count(ev)
-        self.stats.frames += n
+        else:
+            ingest = self.ingest.on_event
+            frame_type = self._frame_type
+            n = 0
+            for ev in events:
+                if type(ev) is tuple:
+                    ev = self._frame_of_tuple(ev)
+                if type(ev) is frame_type:
+                    n += 1
+                    ingest(ev)
+                    on_frame(ev)
+                else:
+                    self._count(ev)
+            self.stats.frames += n
         if self.first_t_s is None and self.ingest.last_t_s == self.ingest.last_t_s:
             self.first_t_s = self.ingest.last_t_s
 

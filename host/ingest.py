@@ -11,6 +11,11 @@ arrive slightly out of time order across a wrap are placed correctly. A board re
 ``hello`` with seq 0 whose clock is behind) restarts the board clock; ingest then continues the
 host time base 1 s after the last frame (counted in ``board_resets``), so ``t_s`` stays
 monotonic for the estimators (after a reboot it is no longer the board's own clock).
+
+Hot path: the pipeline's decoder hands ``imu_raw``, ``adc_raw`` and ``air_data`` frames over as
+plain tuples ``(version, msg_id, seq, t_us, *fields)`` (codec ``Decoder(tuples_for=TUPLE_IDS)``)
+to :meth:`Ingest.on_events`; a Frame of them (the live link reader, tests) is turned into the
+same tuple, so both give the same samples.
 """
 
 from __future__ import annotations
@@ -18,18 +23,41 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from operator import itemgetter
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Callable, Iterable, Protocol
 
 import numpy as np
 
 from host.gps_ingest import GpsIngest
-from host.samples import BaroSample, GpsFix, ImuSample, MagSample, PitotSample, Pseudoranges
+from host.samples import (BaroSample, GpsFix, ImuSample, MagSample, PitotSample, Pseudoranges,
+                          fast_constructor)
+from protocol_spec.codec import Frame, frame_of_tuple
+from protocol_spec.messages import MESSAGES_BY_NAME
 
 WRAP_US = 1 << 32
 HALF_WRAP_US = 1 << 31
 RESET_GAP_US = 1_000_000        # host time inserted at a board reboot (hello with seq 0)
 DEG2RAD = math.pi / 180.0
+
+#: the tuple messages' fields in wire order (the handlers unpack them so; checked against the spec)
+TUPLE_FIELDS: dict[str, tuple[str, ...]] = {
+    "imu_raw": ("gyro_x_raw", "gyro_y_raw", "gyro_z_raw", "accel_x_raw", "accel_y_raw",
+                "accel_z_raw", "gyro_x_temp_raw", "gyro_y_temp_raw", "gyro_z_temp_raw"),
+    "adc_raw": ("mag_x_adc", "mag_y_adc", "mag_z_adc", "diff_pressure_adc"),
+    "air_data": ("pressure_raw", "pressure_temp_raw"),
+}
+for _name, _fields in TUPLE_FIELDS.items():
+    if MESSAGES_BY_NAME[_name].names != _fields:  # pragma: no cover - spec changed
+        raise ImportError(f"host.ingest: {_name} fields changed in the spec: update TUPLE_FIELDS")
+#: message ids for ``Decoder(tuples_for=...)``
+TUPLE_IDS: frozenset[int] = frozenset(MESSAGES_BY_NAME[n].id for n in TUPLE_FIELDS)
+_TUPLE_GET = {n: itemgetter(*f) for n, f in TUPLE_FIELDS.items()}   # Frame fields -> values
+_NO_HEADER = (0, 0, 0, 0)           # header slots of a tuple made from a Frame (not read)
+_new_imu = fast_constructor(ImuSample)
+_new_mag = fast_constructor(MagSample)
+_new_pitot = fast_constructor(PitotSample)
+_new_baro = fast_constructor(BaroSample)
 
 
 class SampleSink(Protocol):
@@ -155,8 +183,10 @@ class CalibrationProfile:
 class Ingest:
     """Turns decoder events into samples and feeds them to ``sink``.
 
-    Call :meth:`on_event` with each codec event (``Frame``; others are ignored). Counters:
-    ``counts`` (frames per message name), the GPS parser's counters in ``gps.counters``.
+    Call :meth:`on_event` with each codec event (``Frame``; others are ignored), or
+    :meth:`on_events` with a batch (also the tuples of ``Decoder(tuples_for=TUPLE_IDS)``).
+    Counters: ``counts`` (frames per message name), ``bad_frames`` (frames whose fields did not
+    make a sample), the GPS parser's counters in ``gps.counters``.
     """
 
     def __init__(self, sink: SampleSink, calibration: CalibrationProfile | None = None) -> None:
@@ -175,14 +205,15 @@ class Ingest:
         adc = field_scales("adc_raw")
         air = field_scales("air_data")
         # per-axis affine maps raw count -> calibrated SI, folded: a*raw + b
-        self._gyro = [self._fold(imu[f"gyro_{ax}_raw"], cal.gyro_offset_dps[i], cal.gyro_scale[i],
-                                 DEG2RAD) for i, ax in enumerate("xyz")]
-        self._accel = [self._fold(imu[f"accel_{ax}_raw"], cal.accel_offset_mps2[i],
-                                  cal.accel_scale[i], 1.0) for i, ax in enumerate("xyz")]
+        gyro = [self._fold(imu[f"gyro_{ax}_raw"], cal.gyro_offset_dps[i], cal.gyro_scale[i],
+                           DEG2RAD) for i, ax in enumerate("xyz")]
+        accel = [self._fold(imu[f"accel_{ax}_raw"], cal.accel_offset_mps2[i],
+                            cal.accel_scale[i], 1.0) for i, ax in enumerate("xyz")]
+        self._imu_ab = tuple(v for ab in gyro + accel for v in ab)     # gx a, gx b, gy a, ...
         self._temp = [imu[f"gyro_{ax}_temp_raw"] for ax in "xyz"]
         self._temp_raw: tuple[int, int, int] | None = None
-        self._temp_c = np.zeros(3)
-        self._mag = [adc[f"mag_{ax}_adc"] for ax in "xyz"]
+        self._temp_c: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._mag_ab = tuple(v for ax in "xyz" for v in adc[f"mag_{ax}_adc"])
         self._mag_h = np.asarray(cal.mag_hard_iron_apm, dtype=float)
         self._mag_m = np.asarray(cal.mag_soft_iron, dtype=float)
         self._mag_identity = bool(np.all(self._mag_h == 0.0) and
@@ -190,11 +221,18 @@ class Ingest:
         self._pitot = adc["diff_pressure_adc"]
         self._press = air["pressure_raw"]
         self._ptemp = air["pressure_temp_raw"]
-        self._handlers = {
-            "imu_raw": self._on_imu, "adc_raw": self._on_adc, "air_data": self._on_air,
-            "gps_bytes": self._on_gps_bytes, "gps_pps": self._on_pps,
-            "status": self._on_status, "hello": self._on_hello,
+        # name -> (handler, getter): with a getter the handler takes the message tuple
+        # (_NO_HEADER + getter(fields) for a Frame), else the fields dict
+        self._handlers: dict[str, tuple[Callable[[float, Any], None], Any]] = {
+            "imu_raw": (self._on_imu, _TUPLE_GET["imu_raw"]),
+            "adc_raw": (self._on_adc, _TUPLE_GET["adc_raw"]),
+            "air_data": (self._on_air, _TUPLE_GET["air_data"]),
+            "gps_bytes": (self._on_gps_bytes, None), "gps_pps": (self._on_pps, None),
+            "status": (self._on_status, None), "hello": (self._on_hello, None),
         }
+        self._by_id: list[tuple[str, Callable[[float, tuple], None]] | None] = [None] * 256
+        for name in TUPLE_FIELDS:
+            self._by_id[MESSAGES_BY_NAME[name].id] = (name, self._handlers[name][0])
 
     @staticmethod
     def _fold(so: tuple[float, float], cal_offset: float, cal_scale: float,
@@ -212,9 +250,10 @@ class Ingest:
             return
         counts = self.counts
         counts[name] = counts.get(name, 0) + 1
-        handler = self._handlers.get(name)
-        if handler is None:
+        entry = self._handlers.get(name)
+        if entry is None:
             return
+        handler, get = entry
         clock = self.clock
         last = clock._last_raw
         if name == "hello" and last is not None and raw < last and getattr(ev, "seq", 1) == 0:
@@ -228,9 +267,50 @@ class Ingest:
         else:
             t_us = clock.unwrap_us(raw)
         try:
-            handler(t_us * 1e-6, fields)
+            handler(t_us * 1e-6, fields if get is None else _NO_HEADER + get(fields))
         except (KeyError, TypeError, ValueError):
             self.bad_frames += 1
+
+    def on_events(self, events: Iterable[Any]) -> list[Any]:
+        """:meth:`on_event` for each of ``events`` in order, where a tuple is a frame from
+        ``Decoder(tuples_for=TUPLE_IDS)`` (the replay hot path: one call per batch). Returns the
+        events that are not frames (corruptions, sequence gaps) for the caller to count."""
+        others: list[Any] = []
+        by_id = self._by_id
+        counts = self.counts
+        clock = self.clock
+        for ev in events:
+            if type(ev) is not tuple:
+                if type(ev) is Frame:
+                    self.on_event(ev)
+                else:
+                    others.append(ev)
+                continue
+            try:
+                entry = by_id[ev[1]]
+                if entry is None:               # a tuple of another message: as a Frame
+                    frame = frame_of_tuple(ev)
+                else:
+                    raw = ev[3]
+                    last = clock._last_raw      # as on_event (these are never a hello)
+                    if last is not None and 0 <= raw - last < HALF_WRAP_US:
+                        t_us = clock._last_us + (raw - last)
+                        clock._last_raw, clock._last_us = raw, t_us
+                    else:
+                        t_us = clock.unwrap_us(raw)
+            except (IndexError, KeyError, TypeError, ValueError):
+                self.bad_frames += 1            # not a decoder tuple
+                continue
+            if entry is None:
+                self.on_event(frame)
+                continue
+            name, handler = entry
+            counts[name] = counts.get(name, 0) + 1
+            try:
+                handler(t_us * 1e-6, ev)
+            except (KeyError, TypeError, ValueError):
+                self.bad_frames += 1
+        return others
 
     def finish(self) -> None:
         """End of stream: flush the pending GPS epoch."""
@@ -247,41 +327,36 @@ class Ingest:
 
     # -- per message -------------------------------------------------------------------------
 
-    def _on_imu(self, t_s: float, f: dict[str, Any]) -> None:
-        (gxa, gxb), (gya, gyb), (gza, gzb) = self._gyro
-        (axa, axb), (aya, ayb), (aza, azb) = self._accel
-        traw = (f["gyro_x_temp_raw"], f["gyro_y_temp_raw"], f["gyro_z_temp_raw"])
+    # the tuple messages: v = (version, msg_id, seq, t_us, *TUPLE_FIELDS[name])
+    def _on_imu(self, t_s: float, v: tuple) -> None:
+        _, _, _, _, gx, gy, gz, ax, ay, az, tx, ty, tz = v
+        traw = (tx, ty, tz)
         if traw != self._temp_raw:          # temperatures change slowly (round-robin): reuse
             (txa, txb), (tya, tyb), (tza, tzb) = self._temp
             self._temp_raw = traw
-            self._temp_c = np.array((txa * traw[0] + txb, tya * traw[1] + tyb,
-                                     tza * traw[2] + tzb))
-            self._temp_c.flags.writeable = False     # shared by consecutive samples
+            self._temp_c = (txa * tx + txb, tya * ty + tyb, tza * tz + tzb)
+        gxa, gxb, gya, gyb, gza, gzb, axa, axb, aya, ayb, aza, azb = self._imu_ab
         self.last_t_s = t_s
-        self.sink.on_imu(ImuSample(
-            t_s,
-            np.array((gxa * f["gyro_x_raw"] + gxb, gya * f["gyro_y_raw"] + gyb,
-                      gza * f["gyro_z_raw"] + gzb)),
-            np.array((axa * f["accel_x_raw"] + axb, aya * f["accel_y_raw"] + ayb,
-                      aza * f["accel_z_raw"] + azb)),
-            self._temp_c,
-        ))
+        self.sink.on_imu(_new_imu(t_s, (gxa * gx + gxb, gya * gy + gyb, gza * gz + gzb),
+                                  (axa * ax + axb, aya * ay + ayb, aza * az + azb),
+                                  self._temp_c))
 
-    def _on_adc(self, t_s: float, f: dict[str, Any]) -> None:
-        (mxa, mxb), (mya, myb), (mza, mzb) = self._mag
-        h = np.array((mxa * f["mag_x_adc"] + mxb, mya * f["mag_y_adc"] + myb,
-                      mza * f["mag_z_adc"] + mzb))
+    def _on_adc(self, t_s: float, v: tuple) -> None:
+        _, _, _, _, mx, my, mz, dp = v
+        mxa, mxb, mya, myb, mza, mzb = self._mag_ab
+        h = (mxa * mx + mxb, mya * my + myb, mza * mz + mzb)
         if not self._mag_identity:
-            h = self._mag_m @ (h - self._mag_h)
-        self.sink.on_mag(MagSample(t_s, h))
+            h = tuple((self._mag_m @ (np.array(h) - self._mag_h)).tolist())
+        sink = self.sink
+        sink.on_mag(_new_mag(t_s, h))
         pa, pb = self._pitot
-        self.sink.on_pitot(PitotSample(t_s, pa * f["diff_pressure_adc"] + pb))
+        sink.on_pitot(_new_pitot(t_s, pa * dp + pb))
 
-    def _on_air(self, t_s: float, f: dict[str, Any]) -> None:
+    def _on_air(self, t_s: float, v: tuple) -> None:
+        _, _, _, _, p_raw, t_raw = v
         pa, pb = self._press
         ta, tb = self._ptemp
-        self.sink.on_baro(BaroSample(t_s, pa * f["pressure_raw"] + pb,
-                                     ta * f["pressure_temp_raw"] + tb))
+        self.sink.on_baro(_new_baro(t_s, pa * p_raw + pb, ta * t_raw + tb))
 
     def _on_gps_bytes(self, t_s: float, f: dict[str, Any]) -> None:
         out = self.gps.feed(bytes(f["data"]), t_s)

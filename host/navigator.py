@@ -1,4 +1,5 @@
-"""The host's navigation chain: AHRS, compass, air data, ECEF INS + 15-state EKF (+ RTS smoother).
+"""The host's navigation chain: AHRS, compass, air data, ECEF INS + error-state EKF (the thesis's
+15 states + a baro bias; + RTS smoother).
 
 ``Navigator(config)`` takes host/samples.py types in arrival order (``on_imu``, ``on_mag``,
 ``on_baro``, ``on_pitot``, ``on_gps``, ``on_pseudoranges``) and records one estimate per output
@@ -17,7 +18,14 @@ position is NaN), ``converged`` (bool: 3-D position σ ≤ ``converged_sigma_m``
 the GPS-estimated reference pressure, so ≈ ellipsoidal height), ``airspeed_mps``,
 ``pos_cov_e_m2`` (n, 3, 3) ECEF, ``nis`` (NaN except at rows where a GPS update was applied),
 ``gps_rejected`` (cumulative count), ``accel_bias_b_mps2``, ``gyro_bias_b_rps`` (n, 3).
+``baro_bias_m`` (n,) the estimated pressure-altitude bias (NaN without baro aiding).
 ``gps_updates()`` gives one entry per fix (epoch time, NIS, accepted).
+
+Baro aiding (``baro_aiding``, on by default when the model gives ``baro_alt_sigma_m``): once per
+second the latest static-pressure sample's ISA pressure altitude (standard 101325 Pa reference)
+is a measurement of ellipsoidal height + bias, the bias a random-walk state; it starts when the
+INS is initialised with a pressure reading at hand. This damps the INS's unstable vertical
+channel, as every aided INS does; the thesis used the pressure altitude only on its own.
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ from host.estimators import airdata, ekf
 from host.estimators.ahrs import Ahrs, tilt_from_accel
 from host.estimators.compass import (CompassCalibration, decimal_year, declination_deg,
                                      tilted_heading_deg)
-from host.estimators.ekf import ATT, BA, BG, POS, VEL
+from host.estimators.ekf import ATT, BA, BG, I_BB, POS, VEL
 from host.estimators.ins import ImuAccumulator, mechanise, orthonormalise, rotvec_to_mat
 from host.estimators.model import EstimationModel
 from host.estimators.pvt import solve_position
@@ -70,6 +78,8 @@ class NavigatorConfig:
     vehicle: str | None = None
     nhc_sigma_mps: tuple[float, float] = (0.15, 0.15)
     nhc_rate_hz: float = 1.0
+    baro_aiding: bool = True               # fuse the static pressure (needs model.baro_alt_sigma_m)
+    baro_rate_hz: float = 1.0              # one update per second: sensor noise ~white at 1 Hz
 
     def resolved_model(self) -> EstimationModel:
         return self.model if isinstance(self.model, EstimationModel) else EstimationModel.load(self.model)
@@ -86,7 +96,7 @@ class _Block:
     p: np.ndarray
     phi: np.ndarray | None      # transition from the previous block to this one
     qd: np.ndarray | None
-    nhc: tuple | None = None    # (dx, innovation, H) of the constraint update at this block
+    local: list | None = None   # [(dx, innovation, H, R)] of the NHC / baro updates at this block
 
 
 @dataclass
@@ -101,6 +111,7 @@ class _History:
     dx: list = field(default_factory=list)      # update correction applied at this row, or None
     bias_a: list = field(default_factory=list)
     bias_g: list = field(default_factory=list)
+    bias_h: list = field(default_factory=list)
     ahrs: list = field(default_factory=list)
     aux: list = field(default_factory=list)     # heading_mag, heading_true, baro_alt, airspeed
     nis: list = field(default_factory=list)
@@ -175,6 +186,13 @@ class Navigator:
             sy, sz = self.config.nhc_sigma_mps
             self._nhc_r = np.diag([sy * sy, sz * sz])
             self._nhc_every = max(1, int(round(self.config.output_rate_hz / self.config.nhc_rate_hz)))
+        sb = self.model.baro_alt_sigma_m
+        self._baro_on = bool(self.config.baro_aiding and sb > 0.0)
+        self._baro_r = np.array([[sb * sb]])
+        self._baro_every = max(1, int(round(self.config.output_rate_hz / self.config.baro_rate_hz)))
+        self._baro_sample: tuple[float, float] | None = None   # (t, ISA pressure altitude)
+        self._baro_used_t = -math.inf
+        self.baro_bias_m = math.nan         # NaN: baro aiding not (yet) running
 
     # ---- inputs -----------------------------------------------------------------------------
     def on_imu(self, s: ImuSample) -> None:
@@ -186,8 +204,9 @@ class Navigator:
         elif not t > last:
             self.counters["imu_bad"] += 1       # duplicate / out of order: ignore
             return
-        gx, gy, gz = s.gyro_b_rps.tolist()
-        ax, ay, az = s.accel_b_mps2.tolist()
+        g, a = s.gyro_b_rps, s.accel_b_mps2
+        gx, gy, gz = g if type(g) is tuple else g.tolist()     # ingest gives tuples of floats
+        ax, ay, az = a if type(a) is tuple else a.tolist()
         if not math.isfinite(gx + gy + gz + ax + ay + az):
             self.counters["imu_bad"] += 1       # the next good sample covers the interval
             return
@@ -204,8 +223,13 @@ class Navigator:
             self._next_boundary = (math.floor(t / self.out_dt + 0.5) + 1) * self.out_dt
 
     def on_mag(self, s: MagSample) -> None:
+        f = s.field_b_apm
         try:
-            x, y, z = np.asarray(s.field_b_apm, float).tolist()
+            if type(f) is tuple:                # ingest's samples: no array round trip
+                x, y, z = f
+                x, y, z = float(x), float(y), float(z)
+            else:
+                x, y, z = np.asarray(f, float).tolist()
         except (TypeError, ValueError):
             return
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -241,6 +265,8 @@ class Navigator:
         self.counters["baro"] += 1
         self._last_pressure = (s.pressure_pa, s.temp_c)
         self.baro_alt_m = airdata.pressure_altitude_m(s.pressure_pa, self.ref_filter.ref_pa)
+        if self._baro_on:
+            self._baro_sample = (s.t_s, airdata.pressure_altitude_m(s.pressure_pa, airdata.P0_PA))
 
     def on_pitot(self, s: PitotSample) -> None:
         self.counters["pitot"] += 1
@@ -313,7 +339,8 @@ class Navigator:
             self.ahrs.update(phi_b, f_b, tt, None if math.isnan(self.heading_true_deg)
                              else self.heading_true_deg)
         row = len(self.h.t_s)
-        phi = qd = nhc = None
+        phi = qd = None
+        local: list = []
         if self.initialised:
             c_old = self.mat_eb
             self.pos, self.vel, self.mat_eb = mechanise(self.pos, self.vel, c_old,
@@ -328,29 +355,76 @@ class Navigator:
             self._model_inputs = (c_mid, f_e, tt, phi_b / tt, a_kin)
             self.p = ekf.predict(self.p, phi, qd)
             if self._nhc_r is not None and self.heading_aligned and row % self._nhc_every == 0:
-                nhc = self._nhc_update()
+                y, hm = ekf.nhc_measurement(self.mat_eb, self.vel)
+                local.append(self._local_update(y, hm, self._nhc_r))
+            if row % self._baro_every == 0 and not math.isnan(self.baro_bias_m):
+                z = self._baro_measurement(t_end)
+                if z is not None:
+                    local.append(self._local_update(*z, self._baro_r))
             self._ring.append(_Block(t_end, row, self.pos, self.vel, self.mat_eb, self.p, phi, qd,
-                                     nhc))
+                                     local or None))
         self._record(t_end, phi, qd)
-        if nhc is not None:
-            self.h.dx[row] = nhc[0]         # the smoother's history includes the constraint
+        if local:
+            # the smoother's history includes the constraint / baro updates
+            self.h.dx[row] = sum((u[0] for u in local[1:]), local[0][0])
         if self._pending:
             self._apply_pending()
 
-    def _nhc_update(self) -> tuple:
-        """Non-holonomic constraint: z = [Cᵇ_e·vᵉ]_{y,z} = 0. With Ĉᵉ_b = (I + [ε×])·Cᵉ_b and
-        v̂ = v + δv, h(x̂) = Ĉᵇ_e·v̂ ≈ Cᵇ_e·v + Ĉᵇ_e·δv + Ĉᵇ_e·[v̂×]·ε (ekf.nhc_measurement)."""
-        y, h = ekf.nhc_measurement(self.mat_eb, self.vel)
-        dx, p, _ = ekf.update(self.p, y, h, self._nhc_r)
+    def _local_update(self, y: np.ndarray, h: np.ndarray, r: np.ndarray) -> tuple:
+        """An update at the current block (the non-holonomic constraint, ekf.nhc_measurement,
+        or the baro altitude), fed back at once; returns (dx, y, H, R) for re-application when a
+        late GPS fix changes the prior."""
+        dx, p, _ = ekf.update(self.p, y, h, r)
         self.p = p
         self.pos = self.pos - dx[POS]
         self.vel = self.vel - dx[VEL]
         self.mat_eb = orthonormalise(rotvec_to_mat(-dx[ATT]) @ self.mat_eb)
+        self._feed_back_biases(dx)
+        key = "nhc_updates" if r is self._nhc_r else "baro_updates"
+        self.counters[key] = self.counters.get(key, 0) + 1
+        return dx, y, h, r
+
+    def _feed_back_biases(self, dx: np.ndarray) -> None:
         self.bias_a = self.bias_a - dx[BA]
         self.bias_g = self.bias_g - dx[BG]
         self._ba, self._bg = self.bias_a.tolist(), self.bias_g.tolist()
-        self.counters["nhc_updates"] = self.counters.get("nhc_updates", 0) + 1
-        return dx, y, h
+        if not math.isnan(self.baro_bias_m):
+            self.baro_bias_m -= float(dx[I_BB])
+
+    def _up_e(self) -> np.ndarray:
+        return -self._mat_ne()[2]
+
+    def _baro_measurement(self, t_end: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(innovation, H) of the newest unused pressure altitude, taken at its own time (at most
+        0.5 s old): ẑ = ĥ(t) + b̂ with ĥ(t) ≈ ĥ + upᵀ·v̂·(t − t_end)."""
+        smp = self._baro_sample
+        if smp is None or smp[0] <= self._baro_used_t or not (t_end - smp[0] <= 0.5):
+            return None
+        t_b, z = smp
+        if not math.isfinite(z):
+            return None
+        self._baro_used_t = t_b
+        up = self._up_e()
+        dt = t_b - t_end
+        h_ins = float(ecef_to_geodetic(self.pos)[2]) + float(up @ self.vel) * dt
+        y = np.array([h_ins + self.baro_bias_m - z])
+        hm = ekf.baro_measurement(up)
+        hm[0, VEL] = up * dt
+        s = float((hm @ self.p @ hm.T)[0, 0]) + self._baro_r[0, 0]
+        if y[0] * y[0] > self.model.gate_sigma ** 2 * s:
+            self.counters["baro_rejected"] = self.counters.get("baro_rejected", 0) + 1
+            return None
+        return y, hm
+
+    def _start_baro(self) -> None:
+        """Baro bias b̂ = h_baro − ĥ at a segment start (ekf.init_baro_bias for its covariance)."""
+        smp = self._baro_sample
+        if not self._baro_on or smp is None or not math.isfinite(smp[1]):
+            self.baro_bias_m = math.nan
+            return
+        self.baro_bias_m = smp[1] - float(ecef_to_geodetic(self.pos)[2])
+        self._baro_used_t = smp[0]
+        self.p = ekf.init_baro_bias(self.p, self._up_e(), self.model.baro_alt_sigma_m)
 
     def _record(self, t_s: float, phi, qd) -> None:
         h = self.h
@@ -366,6 +440,7 @@ class Navigator:
         h.dx.append(None)
         h.bias_a.append(self.bias_a)
         h.bias_g.append(self.bias_g)
+        h.bias_h.append(self.baro_bias_m)
         h.ahrs.append(self.ahrs.mat_nb)
         h.aux.append((self.heading_mag_deg, self.heading_true_deg, self.baro_alt_m, self.airspeed_mps))
         h.nis.append(math.nan)
@@ -470,6 +545,7 @@ class Navigator:
                                         c_ne.T, gyro_sigma)
         self.initialised = True
         self.ahrs.mat_nb = c_nb
+        self._start_baro()
         self._ring.clear()
         self._mark_reset()
 
@@ -481,6 +557,7 @@ class Navigator:
             self.h.valid[i] = True
             self.h.pos[i], self.h.vel[i], self.h.mat_eb[i], self.h.p[i] = (
                 self.pos, self.vel, self.mat_eb, self.p)
+            self.h.bias_h[i] = self.baro_bias_m
             self.h.phi[i] = None
             self._ring.append(_Block(self.h.t_s[i], i, self.pos, self.vel, self.mat_eb, self.p,
                                      None, None))
@@ -518,7 +595,7 @@ class Navigator:
             # UBX: full ECEF velocity; NMEA: only the horizontal part is measured (its vertical
             # is an assumed 0), so use the local north/east rows
             rows = np.eye(3) if fix.source != "nmea" else self._mat_ne()[:2]
-            h_vel = np.zeros((len(rows), 15))
+            h_vel = np.zeros((len(rows), ekf.N_STATES))
             h_vel[:, 3:6] = rows
             y_vel = rows @ (blk.vel - np.asarray(fix.vel_e_mps, float))
             s_vel = np.diag(h_vel @ blk.p @ h_vel.T) + sv * sv
@@ -558,23 +635,22 @@ class Navigator:
                 break
             delta = b.phi @ delta
             p = ekf.predict(p, b.phi, b.qd)
-            if b.nhc is not None:
-                # re-apply the constraint update of this block to the corrected prior, linearised
-                # at the same point as the first time (deterministic): the prior moved by −delta
-                dn_old, y_old, hn = b.nhc
-                y_new = y_old - hn @ delta
-                dn_new, p, _ = ekf.update(p, y_new, hn, self._nhc_r)
-                delta = delta + dn_new - dn_old
-                b.nhc = (dn_new, y_new, hn)
-                self.h.dx[b.row] = self.h.dx[b.row] - dn_old + dn_new
+            if b.local is not None:
+                # re-apply the constraint / baro updates of this block to the corrected prior,
+                # linearised at the same point as the first time (deterministic): the prior
+                # moved by −delta
+                for i, (dn_old, y_old, hn, rn) in enumerate(b.local):
+                    y_new = y_old - hn @ delta
+                    dn_new, p, _ = ekf.update(p, y_new, hn, rn)
+                    delta = delta + dn_new - dn_old
+                    b.local[i] = (dn_new, y_new, hn, rn)
+                    self.h.dx[b.row] = self.h.dx[b.row] - dn_old + dn_new
             b.p = p
             self._correct_block(b, delta)
         ring[-1].mat_eb = orthonormalise(ring[-1].mat_eb)
         self.h.mat_eb[ring[-1].row] = ring[-1].mat_eb
         self.pos, self.vel, self.mat_eb, self.p = ring[-1].pos, ring[-1].vel, ring[-1].mat_eb, ring[-1].p
-        self.bias_a = self.bias_a - delta[BA]
-        self.bias_g = self.bias_g - delta[BG]
-        self._ba, self._bg = self.bias_a.tolist(), self.bias_g.tolist()
+        self._feed_back_biases(delta)
 
     def _correct_block(self, b: _Block, dx: np.ndarray) -> None:
         b.pos = b.pos - dx[POS]
@@ -628,6 +704,7 @@ class Navigator:
         p[POS, POS] = sp * sp * np.eye(3)
         p[VEL, VEL] = max(sv, 0.2) ** 2 * np.eye(3)
         self.p = p
+        self._start_baro()
         self._ring.clear()
         self._mark_reset()
 
@@ -690,4 +767,5 @@ class Navigator:
             "gps_rejected": np.array(h.rejected, np.int64),
             "accel_bias_b_mps2": np.array(h.bias_a, float).reshape(n, 3),
             "gyro_bias_b_rps": np.array(h.bias_g, float).reshape(n, 3),
+            "baro_bias_m": np.array(h.bias_h, float),
         }

@@ -3,28 +3,36 @@
 These are what ``host.ingest`` makes of decoded frames and what the estimators consume. Time
 ``t_s`` is the board clock (header ``t_us``, unwrapped) in seconds. Frames as pyins fixes them:
 b = body (sensor axes), e = ECEF; ``vec_a`` in frame a, ``mat_ab`` maps b to a.
+
+The IMU and magnetometer vectors are 3-tuples of Python floats as ingest makes them (cheaper
+than a numpy array per 100 Hz sample; ``np.asarray`` one for array maths); consumers also accept
+(3,) arrays there (tests and simulations build samples from arrays).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import datetime
+from typing import Any, Callable, Union
 
 import numpy as np
+
+#: A 3-vector: a tuple of floats (from ingest) or a (3,) array.
+Vec3 = Union[tuple[float, float, float], np.ndarray]
 
 
 @dataclass(frozen=True, slots=True)
 class ImuSample:
     t_s: float
-    gyro_b_rps: np.ndarray      # (3,) angular rate, rad/s
-    accel_b_mps2: np.ndarray    # (3,) specific force, m/s^2
-    gyro_temp_c: np.ndarray     # (3,) latest gyro temperatures
+    gyro_b_rps: Vec3            # (3,) angular rate, rad/s
+    accel_b_mps2: Vec3          # (3,) specific force, m/s^2
+    gyro_temp_c: Vec3           # (3,) latest gyro temperatures
 
 
 @dataclass(frozen=True, slots=True)
 class MagSample:
     t_s: float
-    field_b_apm: np.ndarray     # (3,) A/m
+    field_b_apm: Vec3           # (3,) A/m
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,3 +78,17 @@ class Pseudoranges:
     pseudorange_m: np.ndarray   # (n,)
     doppler_hz: np.ndarray      # (n,)
     sat_pos_e_m: np.ndarray | None   # (n, 3) if the message carries satellite positions
+
+
+def fast_constructor(cls: type) -> Callable[..., Any]:
+    """A positional constructor for a frozen slotted dataclass that sets the slots through their
+    member descriptors: the same object as ``cls(*args)`` at about half the cost (ingest builds
+    three samples per 100 Hz IMU/ADC frame pair). The dataclass's ``__post_init__`` (none here)
+    would not run."""
+    names = cls.__slots__
+    args = ", ".join(f"a{i}" for i in range(len(names)))
+    body = "".join(f"    s{i}(o, a{i})\n" for i in range(len(names)))
+    ns: dict[str, Any] = {f"s{i}": getattr(cls, n).__set__ for i, n in enumerate(names)}
+    ns["new"], ns["cls"] = object.__new__, cls
+    exec(f"def make({args}):\n    o = new(cls)\n{body}    return o\n", ns)  # noqa: S102
+    return ns["make"]

@@ -209,6 +209,9 @@ def score(estimates: Mapping[str, np.ndarray], truth: Truth, fixes: Sequence[Gps
     s = stats(e3)
     m.update(kalman_mean_m=s["mean"], kalman_max_m=s["max"], kalman_rms_m=s["rms"],
              kalman_p95_m=s["p95"], kalman_n=s["n"])
+    finite = np.flatnonzero(np.isfinite(e3))
+    # the first estimate is the INS started at the first fix: a floor under the whole-run max
+    m["kalman_first_m"] = float(e3[finite[0]]) if finite.size else math.nan
     finite_t = t[np.isfinite(e3)]
     settled = t >= (finite_t[0] + settle_s) if finite_t.size else np.zeros(len(t), bool)
     s = stats(e3[settled])

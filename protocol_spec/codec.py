@@ -32,12 +32,12 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from itertools import islice
-from typing import Any, Mapping, Union
+from typing import Any, Callable, Collection, Mapping, Union
 
 from protocol_spec.cobs_codec import DECODE_ERRORS, encode as cobs_encode, raw_decode
 from protocol_spec.crc import crc16
 from protocol_spec.messages import (
-    HEADER_BYTES, HEADER_STRUCT, MAX_CONTENT_BYTES, MAX_PAYLOAD_BYTES, MESSAGES_BY_ID,
+    CRC_BYTES, HEADER_BYTES, HEADER_STRUCT, MAX_CONTENT_BYTES, MAX_PAYLOAD_BYTES, MESSAGES_BY_ID,
     MESSAGES_BY_NAME, MIN_CONTENT_BYTES, PROTOCOL_VERSION, MessageDesc,
 )
 
@@ -116,49 +116,59 @@ class DecoderCounters:
         return {k: getattr(self, k) for k in self.__slots__}  # type: ignore[attr-defined]
 
 
-def _fast_constructor(cls):
-    """A positional constructor for a frozen slotted dataclass that sets the slots through their
-    member descriptors: same object as ``cls(*args)``, about half the cost (the decoder's hot
-    path builds one Frame per frame)."""
-    setters = tuple(getattr(cls, n).__set__ for n in cls.__slots__)
-    new = object.__new__
-    s0, s1, s2, s3, s4, s5, s6 = setters
-
-    def make(a, b, c, d, e, f, g):
-        o = new(cls)
-        s0(o, a); s1(o, b); s2(o, c); s3(o, d); s4(o, e); s5(o, f); s6(o, g)  # noqa: E702
-        return o
-
-    return make
+_Build = Callable[[bytes, int], Any]     # build(content, clen) -> the event of a valid frame
 
 
-def _frame_reader(m: MessageDesc):
-    """``read(body) -> (seq, t_us, fields)`` for message ``m``: one ``unpack_from`` of header +
-    fixed fields and a dict display, as one generated function (about twice as fast as
-    ``dict(zip(names, values))`` plus a second unpack). Field names come from the spec and are
-    checked to be identifiers before they are put in code."""
-    names = m.names
+def _frame_builder(m: MessageDesc) -> _Build:
+    """``build(content, clen) -> Frame`` for the CRC-checked content (``clen`` bytes, at least
+    header + fixed fields + CRC) of message ``m``: one ``unpack_from`` of header + fixed fields,
+    the field dict and the Frame's slots set through their member descriptors, as one generated
+    function (the decoder's hot path; same object as ``Frame(...)`` at about a third of the
+    cost). Field names enter the code only as ``repr`` string literals."""
+    fixed_end = HEADER_BYTES + m.fixed_size
+    args = "".join(f", _{i}" for i in range(len(m.names)))
+    items = ", ".join(f"{n!r}: _{i}" for i, n in enumerate(m.names))
+    if m.bytes_field is None:
+        fields = f"    s5(o, {{{items}}})\n    s6(o, clen - {fixed_end + 2})\n"
+    else:
+        fields = (f"    f = {{{items}}}\n"
+                  f"    f[{m.bytes_field.name!r}] = content[{fixed_end}:clen - 2]\n"
+                  "    s5(o, f)\n    s6(o, 0)\n")
+    src = ("def build(content, clen):\n"
+           f"    _v, _id, seq, t_us{args} = unpack(content, 0)\n"
+           "    o = new(Frame)\n"
+           f"    s0(o, {m.name!r}); s1(o, _id); s2(o, _v); s3(o, seq); s4(o, t_us)\n"
+           f"{fields}    return o\n")
+    ns: dict[str, Any] = {f"s{i}": getattr(Frame, n).__set__ for i, n in enumerate(Frame.__slots__)}
+    ns.update(unpack=m.frame_struct.unpack_from, new=object.__new__, Frame=Frame)
+    exec(src, ns)  # noqa: S102 - generated from the spec (names as string literals only)
+    return ns["build"]
+
+
+def _tuple_builder(m: MessageDesc, frame: _Build) -> _Build:
+    """``build(content, clen)`` giving the plain tuple ``(version, msg_id, seq, t_us, *fields)``
+    (see :class:`Decoder` ``tuples_for``), or the Frame when the payload has extra bytes."""
     unpack = m.frame_struct.unpack_from
-    if not all(n.isidentifier() for n in names):  # pragma: no cover - spec check
-        def read_slow(body):
-            v = unpack(body, 0)
-            return v[2], v[3], dict(zip(names, v[4:]))
-        return read_slow
-    args = "".join(f", _{i}" for i in range(len(names)))
-    items = ", ".join(f"{n!r}: _{i}" for i, n in enumerate(names))
-    src = (f"def read(body, _unpack=_unpack):\n"
-           f"    _v, _id, seq, t_us{args} = _unpack(body, 0)\n"
-           f"    return seq, t_us, {{{items}}}\n")
-    ns: dict[str, Any] = {"_unpack": unpack}
-    exec(src, ns)  # noqa: S102 - generated from the spec's field names (identifiers only)
-    return ns["read"]
+    exact = HEADER_BYTES + m.fixed_size + CRC_BYTES
+
+    def build(content: bytes, clen: int) -> Any:
+        return unpack(content, 0) if clen == exact else frame(content, clen)
+
+    return build
 
 
-#: msg_id -> (descriptor, reader, fixed payload size, name of the bytes field or None)
-_ENTRIES = {m.id: (m, _frame_reader(m), m.fixed_size, m.bytes_field.name if m.bytes_field else None)
-            for m in MESSAGES_BY_ID.values()}
-_make_frame = _fast_constructor(Frame)
-assert _make_frame("x", 1, 1, 0, 0, {}, 0) == Frame("x", 1, 1, 0, 0, {}, 0)
+#: content[1] (msg_id) -> (Frame builder, shortest valid content length), None if unknown
+_FAST: tuple[tuple[_Build, int] | None, ...] = tuple(
+    (_frame_builder(m), HEADER_BYTES + m.fixed_size + CRC_BYTES)
+    if (m := MESSAGES_BY_ID.get(i)) is not None else None for i in range(256))
+
+
+def frame_of_tuple(values: tuple) -> Frame:
+    """The :class:`Frame` of a tuple from ``Decoder(tuples_for=...)`` (same fields)."""
+    m = MESSAGES_BY_ID[values[1]]
+    return Frame(m.name, values[1], values[0], values[2], values[3],
+                 dict(zip(m.names, values[4:])), 0)
+
 
 # crcmod's mkCrcFun returns a Python wrapper around its C function; call the C function
 # directly (same result, asserted) to save a Python frame per decoded frame.
@@ -248,12 +258,19 @@ class Encoder:
 
 
 class Decoder:
-    """Turns received bytes into events; see the module docstring for the guarantees."""
+    """Turns received bytes into events; see the module docstring for the guarantees.
+
+    ``tuples_for``: ids of fixed-layout messages whose frames are returned as the plain tuple
+    ``(version, msg_id, seq, t_us, *fields)`` (fields in spec order) instead of a
+    :class:`Frame`, for a consumer that knows the layout (the host's ingest hot path); a frame
+    with extra payload bytes stays a Frame. Checks, counters and sequence tracking are the same;
+    :func:`frame_of_tuple` gives the Frame back."""
 
     __slots__ = ("counters", "_buf", "_skip", "_skip_count", "_expect", "_version",
-                 "_by_id", "track_seq")
+                 "_fast", "track_seq")
 
-    def __init__(self, *, track_seq: bool = True, version: int = PROTOCOL_VERSION) -> None:
+    def __init__(self, *, track_seq: bool = True, version: int = PROTOCOL_VERSION,
+                 tuples_for: Collection[int] = ()) -> None:
         self.counters = DecoderCounters()
         self.track_seq = track_seq
         self._buf = bytearray()
@@ -261,7 +278,13 @@ class Decoder:
         self._skip_count = 0
         self._expect: int | None = None
         self._version = version
-        self._by_id = dict(_ENTRIES)
+        fast = list(_FAST)
+        for i in tuples_for:
+            m = MESSAGES_BY_ID.get(i)
+            if m is None or m.bytes_field is not None:
+                raise ValueError(f"tuples_for: {i!r} is not a fixed-layout message id")
+            fast[i] = (_tuple_builder(m, _FAST[i][0]), _FAST[i][1])
+        self._fast = tuple(fast)
 
     @property
     def pending_bytes(self) -> int:
@@ -295,10 +318,8 @@ class Decoder:
             self._buf.clear()
         elif first:
             self._chunk(first, events)
-        decode_chunk = self._chunk
-        for chunk in islice(parts, 1, len(parts) - 1):
-            if chunk:
-                decode_chunk(chunk, events)
+        if len(parts) > 2:
+            self._chunks(parts, events)
         self._extend(parts[-1])
         return events
 
@@ -350,8 +371,48 @@ class Decoder:
         self.counters.length_errors += 1
         self._report(BAD_LENGTH, n, f"{n} bytes without a delimiter (max {MAX_BUFFER_BYTES})", events)
 
+    def _chunks(self, parts: list[bytes], events: list[Event]) -> None:
+        """Decode ``parts[1:-1]`` (complete frames between delimiters). Hot path: a valid frame
+        of a known message is built inline; anything else goes to :meth:`_chunk`, which redoes
+        the checks and reports the fault (so both give the same events and counters)."""
+        fast = self._fast
+        version = self._version
+        track = self.track_seq
+        expect = self._expect
+        append = events.append
+        frames = 0
+        for chunk in islice(parts, 1, len(parts) - 1):
+            if not chunk:
+                continue
+            if len(chunk) <= MAX_BUFFER_BYTES:
+                try:
+                    content = raw_decode(chunk)
+                except DECODE_ERRORS:
+                    content = b""
+                clen = len(content)
+                if clen >= MIN_CONTENT_BYTES and content[0] == version:
+                    entry = fast[content[1]]
+                    if entry is not None and clen >= entry[1] and \
+                            _crc_fun(content[:-2], _crc_init, _crc_table) == \
+                            content[-2] | content[-1] << 8:
+                        seq = content[2] | content[3] << 8
+                        if track and seq != expect:
+                            self._expect = expect
+                            self._sequence(seq, content[1], events)
+                            expect = self._expect
+                        else:
+                            expect = (seq + 1) & 0xFFFF
+                        frames += 1
+                        append(entry[0](content, clen))
+                        continue
+            self._expect = expect
+            self._chunk(chunk, events)
+            expect = self._expect
+        self._expect = expect
+        self.counters.frames += frames
+
     def _chunk(self, chunk: bytes, events: list[Event]) -> None:
-        """Decode the bytes between two delimiters (hot path)."""
+        """Decode the bytes between two delimiters (the first chunk of a feed, and faults)."""
         n = len(chunk)
         c = self.counters
         if n > MAX_BUFFER_BYTES:
@@ -375,29 +436,23 @@ class Decoder:
             return
         version = content[0]
         msg_id = content[1]
-        entry = self._by_id.get(msg_id)
+        entry = self._fast[msg_id]
         if version != self._version or entry is None:
             self._unknown(body, n, events)
             return
-        m, reader, fixed, tail = entry
-        plen = clen - MIN_CONTENT_BYTES
-        if plen < fixed:
+        if clen < entry[1]:
+            m = MESSAGES_BY_ID[msg_id]
             c.length_errors += 1
-            self._report(BAD_LENGTH, n, f"{m.name}: payload {plen} bytes, need {fixed}", events,
-                         msg_id=msg_id, version=version)
+            self._report(BAD_LENGTH, n, f"{m.name}: payload {clen - MIN_CONTENT_BYTES} bytes, "
+                         f"need {m.fixed_size}", events, msg_id=msg_id, version=version)
             return
-        seq, t_us, fields = reader(body)
-        if tail is not None:
-            fields[tail] = body[HEADER_BYTES + fixed:]
-            extra = 0
-        else:
-            extra = plen - fixed
+        seq = content[2] | content[3] << 8
         if self.track_seq and seq != self._expect:
             self._sequence(seq, msg_id, events)
         else:
             self._expect = (seq + 1) & 0xFFFF
         c.frames += 1
-        events.append(_make_frame(m.name, msg_id, version, seq, t_us, fields, extra))
+        events.append(entry[0](content, clen))
 
     def _unknown(self, body: bytes, n: int, events: list[Event]) -> None:
         """A CRC-valid frame of another protocol version or an unknown message id."""
@@ -440,5 +495,5 @@ __all__ = [
     "BAD_COBS", "BAD_CRC", "BAD_LENGTH", "CORRUPTION_REASONS", "Corruption", "Decoder",
     "DecoderCounters", "Encoder", "Event", "Frame", "MAX_BUFFER_BYTES", "MAX_FRAME_BYTES",
     "MAX_PAYLOAD_BYTES", "SequenceGap", "UNKNOWN_MESSAGE", "UNSUPPORTED_VERSION", "decode_all",
-    "encode_frame", "frame_from_content",
+    "encode_frame", "frame_from_content", "frame_of_tuple",
 ]

@@ -1,12 +1,17 @@
-"""The 15-state ECEF error-state Kalman filter core (digest §7, thesis eqs. 6.11–6.35), pure maths.
+"""The ECEF error-state Kalman filter core (digest §7, thesis eqs. 6.11–6.35), pure maths: the
+thesis's 15 states plus one baro-altimeter bias state (beyond the thesis, index ``I_BB``).
 
-Error state x = estimate − truth: [δpᵉ, δvᵉ, ε, e_a, e_g] with Ĉᵉ_b = (I + [ε×])·Cᵉ_b and the bias
-errors e = b̂ − b (accelerometer, gyro). With f̂ = f_meas − b̂_a the linearised mechanisation is
+Error state x = estimate − truth: [δpᵉ, δvᵉ, ε, e_a, e_g, e_h] with Ĉᵉ_b = (I + [ε×])·Cᵉ_b, the
+bias errors e = b̂ − b (accelerometer, gyro) and e_h the error of the barometric altitude's bias
+(pressure altitude − ellipsoidal height). With f̂ = f_meas − b̂_a the linearised mechanisation is
 
     δṗ = δv
     δv̇ = G·δp − 2Ωᵉ_ie·δv − [fᵉ×]·ε − Cᵉ_b·e_a          (−Aᵉ·ε of 6.12; the sign of the bias
     ε̇  = −Ωᵉ_ie·ε − Cᵉ_b·e_g                               blocks follows from e = b̂ − b)
-    ė_a = w_ba,  ė_g = w_bg                                 (random walks)
+    ė_a = w_ba,  ė_g = w_bg,  ė_h = w_bh                    (random walks)
+
+The 16th state is decoupled from the others in F; without baro measurements it is inert (no H
+row touches it), so the first 15 states evolve exactly as in the thesis's filter.
 
 checked against numerical differentiation of ``host.estimators.ins.mechanise`` in the tests.
 Discretisation Φ = I + F·T + ½(F·T)², Q_d from the noise densities (6.18–6.19, improved);
@@ -23,21 +28,21 @@ from host.estimators.ins import skew
 from host.estimators.model import EstimationModel
 from host.geodesy import OMEGA_IE_RPS, gravity_gradient_e
 
-N_STATES = 15
+N_STATES = 16
 POS = slice(0, 3)
 VEL = slice(3, 6)
 ATT = slice(6, 9)
 BA = slice(9, 12)
 BG = slice(12, 15)
-I_POS, I_VEL, I_ATT, I_BA, I_BG = 0, 3, 6, 9, 12
+I_POS, I_VEL, I_ATT, I_BA, I_BG, I_BB = 0, 3, 6, 9, 12, 15
 
 OMEGA_IE = skew(np.array([0.0, 0.0, OMEGA_IE_RPS]))
 _I3 = np.eye(3)
-_I15 = np.eye(N_STATES)
+_I16 = np.eye(N_STATES)
 
 
 def error_dynamics(pos_e_m: np.ndarray, mat_eb: np.ndarray, f_e_mps2: np.ndarray) -> np.ndarray:
-    """Continuous-time F (15×15) at the given nav state and ECEF specific force."""
+    """Continuous-time F (16×16) at the given nav state and ECEF specific force."""
     f = np.zeros((N_STATES, N_STATES))
     f[POS, VEL] = _I3
     f[VEL, POS] = gravity_gradient_e(pos_e_m)
@@ -52,7 +57,7 @@ def error_dynamics(pos_e_m: np.ndarray, mat_eb: np.ndarray, f_e_mps2: np.ndarray
 def transition(f: np.ndarray, t_s: float) -> np.ndarray:
     """Φ = I + F·T + ½(F·T)²."""
     ft = f * t_s
-    return _I15 + ft + 0.5 * (ft @ ft)
+    return _I16 + ft + 0.5 * (ft @ ft)
 
 
 def transition_fast(mat_eb: np.ndarray, f_e_mps2: np.ndarray, t_s: float) -> np.ndarray:
@@ -73,7 +78,7 @@ def transition_fast(mat_eb: np.ndarray, f_e_mps2: np.ndarray, t_s: float) -> np.
 
 @lru_cache(maxsize=64)
 def _phi_base(t_s: float) -> np.ndarray:
-    phi = _I15.copy()
+    phi = _I16.copy()
     phi[0, 3] = phi[1, 4] = phi[2, 5] = t_s
     phi[3:6, 3:6] = _I3 - (2.0 * t_s) * OMEGA_IE
     phi[6:9, 6:9] = _I3 - t_s * OMEGA_IE
@@ -107,8 +112,9 @@ def _q_base(model: EstimationModel, t_s: float) -> np.ndarray:
     qg = model.gyro_arw_rps_rthz ** 2 * t_s
     qba = model.accel_bias_rw_mps2_rts ** 2 * t_s
     qbg = model.gyro_bias_rw_rps_rts ** 2 * t_s
+    qbb = model.baro_bias_rw_mps_rts ** 2 * t_s
     qp = qa * t_s * t_s / 3.0
-    q = np.diag([qp, qp, qp, qa, qa, qa, qg, qg, qg, qba, qba, qba, qbg, qbg, qbg])
+    q = np.diag([qp, qp, qp, qa, qa, qa, qg, qg, qg, qba, qba, qba, qbg, qbg, qbg, qbb])
     q[[0, 1, 2, 3, 4, 5], [3, 4, 5, 0, 1, 2]] = qa * t_s / 2.0
     return q
 
@@ -127,7 +133,7 @@ def update(p: np.ndarray, y: np.ndarray, h: np.ndarray, r: np.ndarray
     s_inv = np.linalg.inv(s)
     k = ph @ s_inv
     dx = k @ y
-    ikh = _I15 - k @ h
+    ikh = _I16 - k @ h
     p_new = ikh @ p @ ikh.T + k @ r @ k.T
     return dx, 0.5 * (p_new + p_new.T), float(y @ s_inv @ y)
 
@@ -149,7 +155,7 @@ def gps_measurement(dt_s: float, pos: bool, vel: bool) -> np.ndarray:
 
 def nhc_measurement(mat_eb: np.ndarray, vel_e_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Non-holonomic constraint of a land vehicle (body y, z velocity = 0): innovation
-    y = [Ĉᵇ_e·v̂]_{y,z} (the measurement is 0) and H (2×15). With Ĉᵉ_b = (I + [ε×])·Cᵉ_b,
+    y = [Ĉᵇ_e·v̂]_{y,z} (the measurement is 0) and H (2×16). With Ĉᵉ_b = (I + [ε×])·Cᵉ_b,
     Ĉᵇ_e = Cᵇ_e·(I − [ε×]), so Ĉᵇ_e·v̂ ≈ Cᵇ_e·v + Cᵇ_e·δv + Cᵇ_e·[v×]·ε: H_v = Ĉᵇ_e rows y, z,
     H_ε = (Ĉᵇ_e·[v̂×]) rows y, z (checked by numerical differentiation in the tests)."""
     rows = mat_eb.T[1:3]
@@ -162,7 +168,8 @@ def nhc_measurement(mat_eb: np.ndarray, vel_e_mps: np.ndarray) -> tuple[np.ndarr
 def initial_covariance(model: EstimationModel, pos_sigma_m: float, vel_sigma_mps: float,
                        tilt_sigma_rad: float, heading_sigma_rad: float, mat_en: np.ndarray,
                        gyro_bias_sigma_rps: float | None = None) -> np.ndarray:
-    """P₀: attitude σ given in NED (tilt about N/E, heading about D) rotated into ECEF."""
+    """P₀: attitude σ given in NED (tilt about N/E, heading about D) rotated into ECEF. The baro
+    bias gets a unit placeholder variance (inert until ``init_baro_bias`` sets it)."""
     p = np.zeros((N_STATES, N_STATES))
     p[POS, POS] = pos_sigma_m ** 2 * _I3
     p[VEL, VEL] = vel_sigma_mps ** 2 * _I3
@@ -171,4 +178,26 @@ def initial_covariance(model: EstimationModel, pos_sigma_m: float, vel_sigma_mps
     p[BA, BA] = model.accel_bias_sigma_mps2 ** 2 * _I3
     gb = model.gyro_bias_sigma_rps if gyro_bias_sigma_rps is None else gyro_bias_sigma_rps
     p[BG, BG] = gb ** 2 * _I3
+    p[I_BB, I_BB] = 1.0
     return p
+
+
+def init_baro_bias(p: np.ndarray, up_e: np.ndarray, baro_sigma_m: float) -> np.ndarray:
+    """Covariance of a baro bias estimated as b̂ = h_baro − ĥ_ins at the current state: its error
+    e_h = −up·δp + n_baro, so P_hh = upᵀ·P_pp·up + σ², P_hx = −upᵀ·P_px (correlated with the
+    position error it was taken from). Returns a new P; the other blocks are unchanged."""
+    p = p.copy()
+    row = -(up_e @ p[POS, :])
+    row[I_BB] = 0.0
+    p[I_BB, :] = row
+    p[:, I_BB] = row
+    p[I_BB, I_BB] = float(up_e @ p[POS, POS] @ up_e) + baro_sigma_m ** 2
+    return p
+
+
+def baro_measurement(up_e: np.ndarray) -> np.ndarray:
+    """H (1×16) for a barometric altitude z = h + b + n: ẑ − z = upᵀ·δp + e_h (− n)."""
+    h = np.zeros((1, N_STATES))
+    h[0, POS] = up_e
+    h[0, I_BB] = 1.0
+    return h

@@ -37,6 +37,8 @@ class EstimationModel:
     init_tilt_sigma_rad: float
     reset_after_rejections: int       # consecutive rejected fixes → reset to GPS
     static_gyro_sigma_rps: float      # gyro std below which the IMU is deemed static
+    baro_alt_sigma_m: float = 0.0     # white noise of one 1 Hz baro altitude update; 0: no baro aiding
+    baro_bias_rw_mps_rts: float = 0.0  # random walk of the baro altitude bias (weather, drift)
 
     @classmethod
     def from_dict(cls, d: dict) -> "EstimationModel":
@@ -60,6 +62,8 @@ class EstimationModel:
                 init_tilt_sigma_rad=deg(float(d.get("init_tilt_sigma_deg", 2.0))),
                 reset_after_rejections=int(d.get("reset_after_rejections", 10)),
                 static_gyro_sigma_rps=deg(float(d.get("static_gyro_sigma_dps", 1.0))),
+                baro_alt_sigma_m=float(d.get("baro_alt_sigma_m", 0.0)),
+                baro_bias_rw_mps_rts=float(d.get("baro_bias_rw_mps_rts", 0.0)),
             )
         except KeyError as exc:
             raise ValueError(f"estimation model: missing key {exc.args[0]!r}") from None

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from host.navigator import Navigator, NavigatorConfig
-from host.samples import GpsFix, ImuSample, MagSample
+from host.samples import BaroSample, GpsFix, ImuSample, MagSample
 
 GYRO_LSB_DPS = 0.2439
 ACCEL_LSB = 9.80665 / 1024
@@ -16,7 +16,7 @@ ACCEL_LSB = 9.80665 / 1024
 
 def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: str = "thesis",
         duration_s: float | None = None, gps_delay_s: float = 0.5, config: NavigatorConfig | None = None,
-        quantise: bool = True):
+        quantise: bool = True, baro: bool = True):
     from emulator.gps.receiver import GpsReceiverModel
     from emulator.sensors.suite import SensorSuite
     from emulator.world.loader import load_trajectory
@@ -57,6 +57,8 @@ def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: s
         nav.on_imu(ImuSample(t, g, a, temp))
         if k % 10 == 0:
             nav.on_mag(MagSample(t, np.array(s.field_b_apm)))
+        if baro and k % 11 == 0:            # ~9 Hz, as the SCP1000 high-speed mode on the board
+            nav.on_baro(BaroSample(t, s.pressure_pa, s.pressure_temp_c))
     return nav, traj, np.array(gps_err)
 
 

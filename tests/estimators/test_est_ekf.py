@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from host.estimators import ekf
-from host.estimators.ekf import ATT, BA, BG, POS, VEL
+from host.estimators.ekf import ATT, BA, BG, N_STATES, POS, VEL
 from host.estimators.ins import block_increments, mechanise, rotvec_to_mat
 from host.estimators.model import EstimationModel
 from host.geodesy import geodetic_to_ecef, mat_ne, mat_nb_from_euler
@@ -42,11 +42,11 @@ def _rotvec_of(m):
 @given(st.integers(0, 1000))
 def test_transition_matches_numerical_jacobian(seed):
     pos, vel, c_eb, gyro, accel = _state(seed)
-    p0, v0, c0 = _propagate(np.zeros(15), pos, vel, c_eb, gyro, accel)
-    phi_num = np.zeros((9, 15))
-    eps = np.array([1.0] * 3 + [0.01] * 3 + [1e-5] * 3 + [1e-3] * 3 + [1e-6] * 3)
-    for i in range(15):
-        dx = np.zeros(15)
+    p0, v0, c0 = _propagate(np.zeros(N_STATES), pos, vel, c_eb, gyro, accel)
+    phi_num = np.zeros((9, N_STATES))
+    eps = np.array([1.0] * 3 + [0.01] * 3 + [1e-5] * 3 + [1e-3] * 3 + [1e-6] * 3 + [1.0])
+    for i in range(N_STATES):
+        dx = np.zeros(N_STATES)
         dx[i] = eps[i]
         p1, v1, c1 = _propagate(dx, pos, vel, c_eb, gyro, accel)
         phi_num[:, i] = np.concatenate([p1 - p0, v1 - v0, _rotvec_of(c1 @ c0.T)]) / eps[i]
@@ -64,8 +64,8 @@ def test_transition_matches_numerical_jacobian(seed):
 def test_wrong_sign_would_fail():
     """The numerical check is sensitive: flipping the bias block sign is detected."""
     pos, vel, c_eb, gyro, accel = _state(3)
-    p0, v0, c0 = _propagate(np.zeros(15), pos, vel, c_eb, gyro, accel)
-    dx = np.zeros(15)
+    p0, v0, c0 = _propagate(np.zeros(N_STATES), pos, vel, c_eb, gyro, accel)
+    dx = np.zeros(N_STATES)
     dx[9] = 1e-3
     p1, v1, _ = _propagate(dx, pos, vel, c_eb, gyro, accel)
     phi_b, dv_b, _, _ = block_increments(gyro, accel, np.full(10, T / 10))
@@ -81,8 +81,8 @@ mat = st.integers(0, 10_000).map(lambda s: np.random.default_rng(s))
 @settings(max_examples=30)
 @given(mat)
 def test_joseph_update_reduces_covariance(rng):
-    a = rng.normal(size=(15, 15))
-    p = a @ a.T + np.eye(15)
+    a = rng.normal(size=(N_STATES, N_STATES))
+    p = a @ a.T + np.eye(N_STATES)
     h = ekf.gps_measurement(0.0, True, True)
     r = np.diag(rng.uniform(0.1, 5, 6))
     y = rng.normal(size=6)

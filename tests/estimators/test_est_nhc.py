@@ -36,11 +36,11 @@ def test_nhc_h_matches_numerical_jacobian(seed):
         *rng.uniform(-30, 30, 2), rng.uniform(0, 360))
     vel = rng.normal(0, 15, 3)
     y, h = ekf.nhc_measurement(c_eb, vel)
-    assert np.allclose(y, _h_of(np.zeros(15), c_eb, vel), atol=1e-12)
-    h_num = np.zeros((2, 15))
-    eps = np.array([1.0] * 3 + [1e-4] * 3 + [1e-6] * 3 + [1.0] * 6)
-    for i in range(15):
-        dx = np.zeros(15)
+    assert np.allclose(y, _h_of(np.zeros(ekf.N_STATES), c_eb, vel), atol=1e-12)
+    h_num = np.zeros((2, ekf.N_STATES))
+    eps = np.array([1.0] * 3 + [1e-4] * 3 + [1e-6] * 3 + [1.0] * 7)
+    for i in range(ekf.N_STATES):
+        dx = np.zeros(ekf.N_STATES)
         dx[i] = eps[i]
         h_num[:, i] = (_h_of(dx, c_eb, vel) - _h_of(-dx, c_eb, vel)) / (2 * eps[i])
     assert np.allclose(h, h_num, rtol=1e-6, atol=1e-6 * (1 + np.abs(vel).max()))

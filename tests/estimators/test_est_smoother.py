@@ -17,7 +17,7 @@ from host.estimators.smoother import rts_smooth
 
 
 def _problem(seed: int, n: int, reset_at: int | None):
-    """A linear 15-state system with the navigator's structure: Φ from transition_fast with a
+    """A linear 16-state system with the navigator's structure: Φ from transition_fast with a
     varying specific force, Q from process_noise, GPS position+velocity every 10th row."""
     from host.estimators.model import EstimationModel
 
@@ -27,15 +27,15 @@ def _problem(seed: int, n: int, reset_at: int | None):
     r = np.diag([7.3 ** 2] * 3 + [0.1 ** 2] * 3)
     p0 = ekf.initial_covariance(model, 7.3, 0.2, 0.03, 0.2, np.eye(3))
     rows = []
-    x_hat = np.zeros(15)
+    x_hat = np.zeros(ekf.N_STATES)
     p = p0
-    truth = rng.multivariate_normal(np.zeros(15), p0)
+    truth = rng.multivariate_normal(np.zeros(ekf.N_STATES), p0)
     for k in range(n):
         if k == 0 or k == reset_at:
             # segment start: a fresh prior (as after initialisation / a reset to a fix)
             if k:
-                truth = rng.multivariate_normal(np.zeros(15), p0)
-            x_hat, p = np.zeros(15), p0.copy()
+                truth = rng.multivariate_normal(np.zeros(ekf.N_STATES), p0)
+            x_hat, p = np.zeros(ekf.N_STATES), p0.copy()
             rows.append(dict(phi=None, qd=None, x_prior=None, x_post=x_hat.copy(), p_post=p.copy(),
                              dx=None))
             continue
@@ -43,7 +43,7 @@ def _problem(seed: int, n: int, reset_at: int | None):
         f = np.array([0.0, 0.0, -9.81]) + rng.normal(0.0, 1.5, 3)
         phi = ekf.transition_fast(c, f, 0.1)
         qd = ekf.process_noise(c, rng.normal(0.0, 0.2, 3), 0.1, model, float(np.linalg.norm(f)) - 9.0)
-        truth = phi @ truth + rng.multivariate_normal(np.zeros(15), qd)
+        truth = phi @ truth + rng.multivariate_normal(np.zeros(ekf.N_STATES), qd)
         x_prior = phi @ x_hat
         p_prior = ekf.predict(p, phi, qd)
         dx = None
