@@ -7,6 +7,7 @@ INS calls it at 10 Hz in the hot path.
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 import pymap3d
@@ -57,6 +58,25 @@ def ecef_to_geodetic(pos_e_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     p = np.asarray(pos_e_m, float)
     lat, lon, alt = pymap3d.ecef2geodetic(p[..., 0], p[..., 1], p[..., 2], ell=_ELL, deg=True)
     return np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)
+
+
+def height_m(x: float, y: float, z: float) -> float:
+    """Ellipsoidal height of one ECEF point [m], plain floats for the 1 Hz baro update (pymap3d's
+    vectorised call costs ~0.25 ms). Bowring's latitude (1976) refined by one fixed-point step:
+    sub-millimetre within ±10 km of the surface (checked against pymap3d in the tests)."""
+    p = math.hypot(x, y)
+    b = A_M * (1.0 - F)
+    ep2 = E2 / (1.0 - E2)
+    th = math.atan2(z * A_M, p * b)
+    lat = math.atan2(z + ep2 * b * math.sin(th) ** 3, p - E2 * A_M * math.cos(th) ** 3)
+    for _ in range(2):
+        s = math.sin(lat)
+        n = A_M / math.sqrt(1.0 - E2 * s * s)
+        h = p / math.cos(lat) - n if abs(lat) < 1.0 else z / s - n * (1.0 - E2)
+        lat = math.atan2(z, p * (1.0 - E2 * n / (n + h)))
+    s = math.sin(lat)
+    n = A_M / math.sqrt(1.0 - E2 * s * s)
+    return p / math.cos(lat) - n if abs(lat) < 1.0 else z / s - n * (1.0 - E2)
 
 
 def mat_ne(lat_deg, lon_deg) -> np.ndarray:

@@ -45,8 +45,8 @@ from host.estimators.ins import ImuAccumulator, mechanise, orthonormalise, rotve
 from host.estimators.model import EstimationModel
 from host.estimators.pvt import solve_position
 from host.estimators.smoother import rts_smooth
-from host.geodesy import (OMEGA_IE_RPS, ecef_to_geodetic, euler_from_mat_nb, gravity_e, mat_ne,
-                          mat_nb_from_euler)
+from host.geodesy import (OMEGA_IE_RPS, ecef_to_geodetic, euler_from_mat_nb, gravity_e, height_m,
+                          mat_ne, mat_nb_from_euler)
 from host.samples import BaroSample, GpsFix, ImuSample, MagSample, PitotSample, Pseudoranges
 
 _NAN3 = np.full(3, np.nan)
@@ -239,7 +239,7 @@ class Navigator:
         self._last_mag = m
         # The heading is worked out when it is read (10 Hz blocks, the display), not per 100 Hz
         # sample: only the latest field matters then, with the attitude in force at that time.
-        if not math.isnan(self._roll_pitch_rad()[0]):
+        if self.initialised or self.ahrs.mat_nb is not None:   # an attitude to tilt-compensate with
             self._heading_pending = True
 
     @property
@@ -317,7 +317,7 @@ class Navigator:
             year = decimal_year(fix.utc) if fix.utc is not None else self.config.default_year
             self.declination = declination_deg(float(lat), float(lon), float(alt), year)
         if self._last_pressure is not None:
-            alt = fix.alt_m if fix.alt_m is not None else float(ecef_to_geodetic(fix.pos_e_m)[2])
+            alt = fix.alt_m if fix.alt_m is not None else height_m(*map(float, fix.pos_e_m))
             self.ref_filter.update(fix.t_s, self._last_pressure[0], alt)
         if not self.initialised:
             self._initialise(fix)
@@ -406,7 +406,7 @@ class Navigator:
         self._baro_used_t = t_b
         up = self._up_e()
         dt = t_b - t_end
-        h_ins = float(ecef_to_geodetic(self.pos)[2]) + float(up @ self.vel) * dt
+        h_ins = height_m(*self.pos.tolist()) + float(up @ self.vel) * dt
         y = np.array([h_ins + self.baro_bias_m - z])
         hm = ekf.baro_measurement(up)
         hm[0, VEL] = up * dt
@@ -422,7 +422,7 @@ class Navigator:
         if not self._baro_on or smp is None or not math.isfinite(smp[1]):
             self.baro_bias_m = math.nan
             return
-        self.baro_bias_m = smp[1] - float(ecef_to_geodetic(self.pos)[2])
+        self.baro_bias_m = smp[1] - height_m(*self.pos.tolist())
         self._baro_used_t = smp[0]
         self.p = ekf.init_baro_bias(self.p, self._up_e(), self.model.baro_alt_sigma_m)
 

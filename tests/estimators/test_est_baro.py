@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from host.estimators import ekf  # noqa: E402
 from host.estimators.ekf import I_BB, N_STATES, POS  # noqa: E402
-from host.geodesy import ecef_to_geodetic, geodetic_to_ecef, mat_ne  # noqa: E402
+from host.geodesy import ecef_to_geodetic, geodetic_to_ecef, height_m, mat_ne  # noqa: E402
 from host.navigator import NavigatorConfig  # noqa: E402
 from host.samples import BaroSample  # noqa: E402
 
@@ -21,6 +21,14 @@ from host.samples import BaroSample  # noqa: E402
 def _up(pos_e):
     lat, lon, _ = ecef_to_geodetic(pos_e)
     return -mat_ne(lat, lon)[2]
+
+
+@settings(max_examples=200)
+@given(st.floats(-90, 90), st.floats(-180, 180), st.floats(-1000, 10_000))
+def test_scalar_height_matches_pymap3d(lat, lon, alt):
+    x, y, z = geodetic_to_ecef(lat, lon, alt)
+    assert abs(height_m(float(x), float(y), float(z)) - alt) < 1e-6
+    assert abs(height_m(float(x), float(y), float(z)) - float(ecef_to_geodetic(np.array([x, y, z]))[2])) < 1e-6
 
 
 @settings(max_examples=25)
