@@ -351,8 +351,9 @@ class Navigator:
             gx, gy, gz = gravity_e(*self.pos.tolist())
             fx, fy, fz = f_e.tolist()
             a_kin = math.sqrt((fx + gx) ** 2 + (fy + gy) ** 2 + (fz + gz) ** 2)
-            qd = ekf.process_noise(c_mid, phi_b / tt, tt, self.model, a_kin)
-            self._model_inputs = (c_mid, f_e, tt, phi_b / tt, a_kin)
+            v_up = float(self._up_e() @ self.vel) if self._baro_on else 0.0
+            qd = ekf.process_noise(c_mid, phi_b / tt, tt, self.model, a_kin, v_up)
+            self._model_inputs = (c_mid, f_e, tt, phi_b / tt, a_kin, v_up)
             self.p = ekf.predict(self.p, phi, qd)
             if self._nhc_r is not None and self.heading_aligned and row % self._nhc_every == 0:
                 y, hm = ekf.nhc_measurement(self.mat_eb, self.vel)
@@ -727,7 +728,7 @@ class Navigator:
         return ekf.transition_fast(inp[0], inp[1], inp[2])
 
     def _qd_of(self, inp):
-        return ekf.process_noise(inp[0], inp[3], inp[2], self.model, inp[4])
+        return ekf.process_noise(inp[0], inp[3], inp[2], self.model, inp[4], inp[5])
 
     def gps_updates(self) -> dict[str, np.ndarray]:
         """Per received fix: epoch time, NIS (NaN if rejected) and accepted flag."""

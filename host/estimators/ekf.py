@@ -86,12 +86,18 @@ def _phi_base(t_s: float) -> np.ndarray:
 
 
 def process_noise(mat_eb: np.ndarray, omega_b_rps: np.ndarray, t_s: float,
-                  model: EstimationModel, accel_kin_mps2: float = 0.0) -> np.ndarray:
+                  model: EstimationModel, accel_kin_mps2: float = 0.0,
+                  v_up_mps: float = 0.0) -> np.ndarray:
     """Q_d ≈ Q_c·T: white accel/gyro noise on δv/ε (isotropic, so Cᵉ_b drops out; the δp terms
     of integrated accel noise included), bias random walks, and the unmodelled gyro scale factor
     as attitude noise Cᵉ_b·diag(σ_sf²·ω²·τ_sf)·Cᵇ_e; likewise the accelerometer's on δv with the
-    kinematic acceleration |f + g| (gravity's share is a constant, taken by the bias state)."""
+    kinematic acceleration |f + g| (gravity's share is a constant, taken by the bias state).
+    The baro bias drifts with the unmodelled pressure-altitude scale error too (the day's
+    temperature off ISA: dh_p/dh ≈ T_ISA/T, ḃ = s·v_up) → σ_s²·v_up²·τ_s on it."""
     q = _q_base(model, round(t_s, 6)).copy()
+    ss = model.baro_scale_sigma
+    if ss > 0.0 and v_up_mps != 0.0:
+        q[I_BB, I_BB] += (ss * v_up_mps) ** 2 * model.baro_scale_tau_s * t_s
     sf = model.gyro_scale_sigma
     if sf > 0.0:
         w2 = omega_b_rps * omega_b_rps * (sf * sf * model.gyro_scale_tau_s * t_s)

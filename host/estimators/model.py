@@ -39,6 +39,8 @@ class EstimationModel:
     static_gyro_sigma_rps: float      # gyro std below which the IMU is deemed static
     baro_alt_sigma_m: float = 0.0     # white noise of one 1 Hz baro altitude update; 0: no baro aiding
     baro_bias_rw_mps_rts: float = 0.0  # random walk of the baro altitude bias (weather, drift)
+    baro_scale_sigma: float = 0.0     # unmodelled pressure-altitude scale error → bias noise ∝ v_up
+    baro_scale_tau_s: float = 60.0
 
     @classmethod
     def from_dict(cls, d: dict) -> "EstimationModel":
@@ -64,6 +66,8 @@ class EstimationModel:
                 static_gyro_sigma_rps=deg(float(d.get("static_gyro_sigma_dps", 1.0))),
                 baro_alt_sigma_m=float(d.get("baro_alt_sigma_m", 0.0)),
                 baro_bias_rw_mps_rts=float(d.get("baro_bias_rw_mps_rts", 0.0)),
+                baro_scale_sigma=float(d.get("baro_scale_sigma", 0.0)),
+                baro_scale_tau_s=float(d.get("baro_scale_tau_s", 60.0)),
             )
         except KeyError as exc:
             raise ValueError(f"estimation model: missing key {exc.args[0]!r}") from None

@@ -217,3 +217,36 @@ def test_baro_aiding_off_leaves_no_trace():
         e, r = nav.estimates(), ref.estimates()
         for k in ("pos_e_m", "vel_e_mps", "pos_cov_e_m2", "baro_bias_m"):
             assert np.array_equal(e[k], r[k], equal_nan=True), k
+
+
+def test_baro_bias_noise_grows_with_vertical_speed():
+    """The pressure-altitude scale error (the day's temperature off ISA) moves the bias by
+    s·v_up: Q_bb = rw²·T + σ_s²·v_up²·τ_s·T, the other entries untouched."""
+    from host.estimators.model import EstimationModel
+
+    m = EstimationModel.load("thesis")
+    c, w = np.eye(3), np.array([0.0, 0.0, 0.1])
+    q0 = ekf.process_noise(c, w, 0.1, m)
+    q5 = ekf.process_noise(c, w, 0.1, m, v_up_mps=5.0)
+    qm5 = ekf.process_noise(c, w, 0.1, m, v_up_mps=-5.0)
+    assert q0[I_BB, I_BB] == pytest.approx(m.baro_bias_rw_mps_rts ** 2 * 0.1)
+    extra = (m.baro_scale_sigma * 5.0) ** 2 * m.baro_scale_tau_s * 0.1
+    assert q5[I_BB, I_BB] - q0[I_BB, I_BB] == pytest.approx(extra)
+    assert np.array_equal(q5, qm5)
+    q5[I_BB, I_BB] = q0[I_BB, I_BB]
+    assert np.array_equal(q5, q0)
+
+
+@pytest.mark.slow
+def test_baro_aiding_in_flight_stays_consistent():
+    """Climbs and descents: the ISA pressure altitude is off the true height by the day's
+    temperature (the flight scenario is 2 °C warm); with the scale-error noise the filter stays
+    consistent and baro aiding still helps (without it: NEES 5.1, worse than unaided)."""
+    hz = _hz()
+    on, traj, _ = hz.run("flight", seed=1)
+    off, _, _ = hz.run("flight", seed=1, baro=False)
+    e1, n1 = hz.score(on, traj, warmup_s=60.0)
+    e0, n0 = hz.score(off, traj, warmup_s=60.0)
+    assert on.counters["baro_updates"] > 100
+    assert n1.mean() < 4.0, n1.mean()
+    assert e1.mean() < e0.mean(), (e1.mean(), e0.mean())
