@@ -8,6 +8,8 @@ chunk-invariant), so a replay of ``raw.bin`` reproduces the live estimates bit f
 
 from __future__ import annotations
 
+import math
+
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -180,11 +182,17 @@ def _state_snapshot(nav: Any) -> dict[str, Any]:
     for k in ("heading_mag_deg", "heading_true_deg", "baro_alt_m", "airspeed_mps"):
         if hasattr(nav, k):
             row[k] = getattr(nav, k)
+    row["nav_mode"] = "aligning"
     if getattr(nav, "initialised", True) and nav.pos is not None:
         row["pos_e_m"] = np.asarray(nav.pos, dtype=float)
         p = getattr(nav, "p", None)
         if p is not None:
             row["pos_cov_e_m2"] = np.asarray(p)[:3, :3]
+            # the filter's own criterion, as the estimates' ``converged`` column
+            limit = getattr(nav, "converged_sigma_m", math.inf)
+            sig3 = math.sqrt(max(float(np.trace(row["pos_cov_e_m2"])), 0.0))
+            row["nav_mode"] = "navigating" if sig3 <= limit else "converging"
+        row["baro_bias_m"] = getattr(nav, "baro_bias_m", math.nan)
     counters = getattr(nav, "counters", {})
     if isinstance(counters, dict) and "gps_rejected" in counters:
         row["gps_rejected"] = counters["gps_rejected"]

@@ -40,6 +40,8 @@ def snapshot(pipeline: HostPipeline, link: Any) -> dict[str, Any]:
         "baro_alt_m": _num(row, "baro_alt_m"), "airspeed_mps": _num(row, "airspeed_mps"),
         "nis": _num(row, "nis"), "gps_rejected": _num(row, "gps_rejected"),
         "lat_deg": math.nan, "lon_deg": math.nan, "alt_m": math.nan, "pos_sigma_m": math.nan,
+        "nav_mode": str(row.get("nav_mode", "–")) if row else "–",
+        "baro_bias_m": _num(row, "baro_bias_m"),
     }
     pos = row.get("pos_e_m") if row else None
     if pos is not None and np.all(np.isfinite(pos)) and np.linalg.norm(pos) > 1e6:
@@ -73,7 +75,7 @@ def plain_line(s: dict[str, Any]) -> str:
             f"hdg={_f(s['heading_true_deg'], '.1f')} alt={_f(s['alt_m'], '.1f')}m "
             f"baro={_f(s['baro_alt_m'], '.1f')}m as={_f(s['airspeed_mps'], '.1f')}m/s "
             f"pos={_f(s['lat_deg'], '.6f')},{_f(s['lon_deg'], '.6f')} "
-            f"sigma={_f(s['pos_sigma_m'], '.2f')}m nis={_f(s['nis'], '.2f')} "
+            f"mode={s['nav_mode']} sigma={_f(s['pos_sigma_m'], '.2f')}m nis={_f(s['nis'], '.2f')} "
             f"rej={_f(s['gps_rejected'], '.0f')} | frames={s['frames']} crc={s['crc_errors']} "
             f"gaps={s['gaps']} lost={s['frames_missing']} B/s={_f(s['bytes_per_s'], '.0f')} "
             f"reconn={s['reconnects']}")
@@ -124,7 +126,9 @@ def render(s: dict[str, Any]):
         ("lat / lon [deg]", f"{_f(s['lat_deg'], '.6f')} / {_f(s['lon_deg'], '.6f')}",
          "link", "up" if s["connected"] else "[red]down[/red]"),
         ("pos σ [m]", _f(s["pos_sigma_m"], ".2f"), "GPS fixes", str(s["gps_fixes"])),
-        ("NIS / GPS rejected", f"{_f(s['nis'], '.2f')} / {_f(s['gps_rejected'], '.0f')}", "", ""),
+        ("NIS / GPS rejected", f"{_f(s['nis'], '.2f')} / {_f(s['gps_rejected'], '.0f')}",
+         "nav mode", s["nav_mode"]),
+        ("baro bias [m]", _f(s["baro_bias_m"], ".2f"), "", ""),
     ]
     for r in rows:
         t.add_row(*r)

@@ -33,7 +33,8 @@ def table_rows(m: Mapping[str, Any]) -> list[tuple[str, str, str]]:
          _f(t["kalman_max_m"])),
         (f"Kalman mean / max after {_f(m.get('settle_s'), 0)} s settling (time rule) [m]",
          f"{_f(m.get('kalman_mean_settled_m'))} / {_f(m.get('kalman_max_settled_m'))}", "–"),
-        ("Kalman mean / max where the filter says converged (its own σ, no truth) [m]",
+        ("Kalman mean / max in navigation mode (the filter's own σ under its threshold, no "
+         "truth) [m]",
          f"{_f(m.get('kalman_mean_converged_m'))} / {_f(m.get('kalman_max_converged_m'))}", "–"),
         ("Smoothed mean error [m]", _f(m.get("smoothed_mean_m")), "–"),
         ("Smoothed max error [m]", _f(m.get("smoothed_max_m")), "–"),

@@ -24,8 +24,18 @@ def test_snapshot_has_position_attitude_and_link_stats() -> None:
     assert abs(s["lat_deg"] - LAT0) < 1e-3
     assert s["frames"] > 2000 and s["gaps"] == 0 and s["gps_fixes"] >= 10
     assert s["pos_sigma_m"] > 0
+    # 12 fixes at the profile's 7.3 m: σ₃ᴅ ≈ 3.8 m is still over the 2.5 m threshold
+    assert s["nav_mode"] == "converging", s["pos_sigma_m"]
     line = plain_line(s)
-    assert "frames=" in line and "pos=51.05" in line
+    assert "frames=" in line and "pos=51.05" in line and "mode=converging" in line
+
+
+def test_nav_mode_follows_the_filter_from_aligning_to_navigating() -> None:
+    raw = synthetic_stream(40, gps_noise_m=2.0)
+    early = snapshot(replay_bytes(raw[:3000], make_navigator()), None)
+    assert early["nav_mode"] == "aligning" and early["lat_deg"] != early["lat_deg"]
+    late = snapshot(replay_bytes(raw, make_navigator()), None)
+    assert late["nav_mode"] == "navigating" and late["pos_sigma_m"] <= 2.5
 
 
 def test_rich_render_and_plain_log_rate_limit() -> None:
@@ -34,6 +44,7 @@ def test_rich_render_and_plain_log_rate_limit() -> None:
     Console(file=buf, width=120).print(render(snapshot(pipe, None)))
     text = buf.getvalue()
     assert "roll / pitch" in text and "CRC errors" in text and "51.05" in text
+    assert "nav mode" in text and "baro bias" in text
     out = io.StringIO()
     log = PlainLog(out, interval_s=1e9)
     log.tick(pipe, None)

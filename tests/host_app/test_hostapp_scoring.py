@@ -176,4 +176,4 @@ def test_converged_figures_follow_the_filters_own_flag(tmp_path: Path) -> None:
     assert math.isnan(m2["kalman_max_converged_m"])
     text = write_report(tmp_path / "r.md", m, {}).read_text()
     assert "whole run (incl. initial convergence)" in text
-    assert "where the filter says converged" in text and "3.0000" in text
+    assert "in navigation mode" in text and "3.0000" in text
