@@ -60,6 +60,7 @@ class RehearsalOptions:
     link: str = "pty"                      # pty | tcp
     progress: bool = True
     smooth: bool = True
+    baro: bool = True                      # baro aiding in the host's filter (off: the thesis's)
     emulator_cmd: list[str] | None = None  # override the command (tests); the options are appended
 
 
@@ -219,11 +220,12 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
             stale.unlink()
     cmd = emulator_command(o, truth_path)
     emu = _Emulator(cmd, out / "emulator.log")
-    nav = make_navigator(None)
+    nav_config = None if o.baro else {"baro_aiding": False}
+    nav = make_navigator(nav_config)
     tap = _FixTap(nav)
     recorder = Recorder(out / "recording", {
         "port": None, "emulator_cmd": cmd,
-        "options": {"calibration": None, "navigator": None,
+        "options": {"calibration": None, "navigator": nav_config,
                     "rehearsal": {k: str(v) for k, v in dataclasses.asdict(o).items()}}})
     pipe = HostPipeline(tap, None, recorder)
     t_wall0 = time.monotonic()

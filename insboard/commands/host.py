@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="plain periodic log lines instead of the live panel")
     parser.add_argument("--duration", type=_positive, metavar="S",
                         help="stop after S seconds of board time (default: until Ctrl-C)")
+    parser.add_argument("--no-baro", action="store_true",
+                        help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
     parser.add_argument("--calibration", metavar="FILE",
                         help="calibration profile JSON (or a compass calibration JSON)")
 
@@ -55,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         port = open_port(args.port, timeout=0.05)
     except Exception as exc:  # noqa: BLE001 - pyserial raises several types
         return _fail(f"cannot open port {args.port!r}: {exc}")
-    nav = make_navigator(None, cal)
+    nav_config = {"baro_aiding": False} if args.no_baro else None
+    nav = make_navigator(nav_config, cal)
     recorder = None
     if args.record:
         try:
@@ -63,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                 "port": args.port, "started_utc": datetime.now(timezone.utc).isoformat(),
                 "options": {"duration_s": args.duration,
                             "calibration": dataclasses.asdict(cal) if cal else None,
-                            "navigator": None}})
+                            "navigator": nav_config}})
         except OSError as exc:
             port.close()
             return _fail(f"cannot record into {args.record!r}: {exc}")

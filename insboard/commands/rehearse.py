@@ -45,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--link", choices=("pty", "tcp"), default="pty", help="link type (pty)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-smooth", action="store_true", help="skip the RTS smoother")
+    parser.add_argument("--no-baro", action="store_true",
+                        help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
     parser.add_argument("--emulator-cmd", default=None, help=argparse.SUPPRESS)
 
 
@@ -56,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                             seed=args.seed, duration_s=args.duration, speed=args.speed,
                             out=Path(args.out), json_path=Path(args.json) if args.json else None,
                             link=args.link, progress=not args.no_progress,
-                            smooth=not args.no_smooth,
+                            smooth=not args.no_smooth, baro=not args.no_baro,
                             emulator_cmd=shlex.split(args.emulator_cmd) if args.emulator_cmd
                             else None)
     try:

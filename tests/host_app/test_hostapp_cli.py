@@ -113,6 +113,23 @@ def test_rehearse_with_a_stand_in_emulator(tmp_path: Path, capsys) -> None:
     assert (tmp_path / "rp" / "estimates.csv").read_bytes() == (out / "estimates.csv").read_bytes()
 
 
+def test_rehearse_no_baro_is_recorded_and_replayed(tmp_path: Path, capsys) -> None:
+    """--no-baro runs the thesis's GPS/INS filter; the recording keeps that navigator config,
+    so its replay gives the same estimates (and differs from a baro-aided replay)."""
+    out = tmp_path / "r"
+    rc, _, err = _cli(["rehearse", "--duration", "25", "--no-progress", "--no-smooth", "--no-baro",
+                       "--out", str(out), "--emulator-cmd", f"{sys.executable} {FAKE}"], capsys)
+    assert rc == 0, err
+    meta = json.loads((out / "recording" / "meta.json").read_text())
+    assert meta["options"]["navigator"] == {"baro_aiding": False}
+    rc, _, err = _cli(["replay", str(out / "recording"), "--out", str(tmp_path / "rp")], capsys)
+    assert rc == 0, err
+    est = (out / "estimates.csv").read_text()
+    assert (tmp_path / "rp" / "estimates.csv").read_text() == est
+    header, first = est.splitlines()[0].split(","), est.splitlines()[-1].split(",")
+    assert first[header.index("baro_bias_m")] == "nan"
+
+
 @pytest.mark.parametrize("extra, needle, code", [("--fail", "scenario exploded", 1),
                                                  ("--no-link-line", "link line", 1),
                                                  ("--bad-args", "unknown scenario", 2)])
