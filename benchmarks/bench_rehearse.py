@@ -2,7 +2,7 @@
 mean and spread of gps_mean_m, kalman_mean_m, kalman_max_m, smoothed_mean_m, nees_pos_mean;
 then one drive-outage run and its horizontal drift at the end of the 30 s GPS outage.
 
-    python benchmarks/bench_rehearse.py [--seeds 10] [--duration S] [--out DIR]
+    python benchmarks/bench_rehearse.py [--seeds 10] [--duration S] [--out DIR] [--no-baro]
 
 Each run is a subprocess (the real emulator over a real pty), so this takes a while.
 """
@@ -25,9 +25,11 @@ KEYS = ("gps_mean_m", "gps_max_m", "kalman_mean_m", "kalman_max_m", "kalman_firs
         "converged_after_s", "smoothed_mean_m", "nees_pos_mean", "frames_lost")
 
 
-def rehearse(out: Path, scenario: str, seed: int, duration: float | None) -> dict | None:
+def rehearse(out: Path, scenario: str, seed: int, duration: float | None,
+             extra: list[str] = ()) -> dict | None:
     cmd = [sys.executable, "-m", "insboard.cli", "rehearse", "--scenario", scenario,
-           "--seed", str(seed), "--no-progress", "--out", str(out), "--json", str(out / "m.json")]
+           "--seed", str(seed), "--no-progress", "--out", str(out), "--json", str(out / "m.json"),
+           *extra]
     if duration:
         cmd += ["--duration", str(duration)]
     t0 = time.perf_counter()
@@ -50,11 +52,13 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=None, help="virtual s per run (default: whole scenario)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--no-baro", action="store_true", help="the filter without baro aiding")
     a = ap.parse_args()
+    extra = ["--no-baro"] if a.no_baro else []
     base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_rehearse_"))
     rows = []
     for seed in range(1, a.seeds + 1):
-        m = rehearse(base / f"drive_{seed}", "drive", seed, a.duration)
+        m = rehearse(base / f"drive_{seed}", "drive", seed, a.duration, extra)
         if m is None:
             continue
         rows.append(m)
@@ -73,7 +77,7 @@ def main() -> int:
               "kalman_first_m is the first estimate = the INS started at the first fix, a floor "
               "under any causal whole-run max)")
         print("  thesis table 1: GPS 11.6863 / 40.6268 m, Kalman 1.6002 / 5.9530 m")
-    m = rehearse(base / "drive_outage", "drive-outage", 1, a.duration)
+    m = rehearse(base / "drive_outage", "drive-outage", 1, a.duration, extra)
     if m is not None:
         outs = m.get("outages") or []
         for o in outs:
