@@ -357,11 +357,11 @@ class Navigator:
             self.p = ekf.predict(self.p, phi, qd)
             if self._nhc_r is not None and self.heading_aligned and row % self._nhc_every == 0:
                 y, hm = ekf.nhc_measurement(self.mat_eb, self.vel)
-                local.append(self._local_update(y, hm, self._nhc_r))
+                local.append(self._local_update(y, hm, self._nhc_r, "nhc_updates"))
             if row % self._baro_every == 0 and not math.isnan(self.baro_bias_m):
                 z = self._baro_measurement(t_end)
                 if z is not None:
-                    local.append(self._local_update(*z, self._baro_r))
+                    local.append(self._local_update(*z, self._baro_r, "baro_updates"))
             self._ring.append(_Block(t_end, row, self.pos, self.vel, self.mat_eb, self.p, phi, qd,
                                      local or None))
         self._record(t_end, phi, qd)
@@ -371,7 +371,7 @@ class Navigator:
         if self._pending:
             self._apply_pending()
 
-    def _local_update(self, y: np.ndarray, h: np.ndarray, r: np.ndarray) -> tuple:
+    def _local_update(self, y: np.ndarray, h: np.ndarray, r: np.ndarray, counter: str) -> tuple:
         """An update at the current block (the non-holonomic constraint, ekf.nhc_measurement,
         or the baro altitude), fed back at once; returns (dx, y, H, R) for re-application when a
         late GPS fix changes the prior."""
@@ -381,8 +381,7 @@ class Navigator:
         self.vel = self.vel - dx[VEL]
         self.mat_eb = orthonormalise(rotvec_to_mat(-dx[ATT]) @ self.mat_eb)
         self._feed_back_biases(dx)
-        key = "nhc_updates" if r is self._nhc_r else "baro_updates"
-        self.counters[key] = self.counters.get(key, 0) + 1
+        self.counters[counter] = self.counters.get(counter, 0) + 1
         return dx, y, h, r
 
     def _feed_back_biases(self, dx: np.ndarray) -> None:
@@ -409,8 +408,7 @@ class Navigator:
         dt = t_b - t_end
         h_ins = height_m(*self.pos.tolist()) + float(up @ self.vel) * dt
         y = np.array([h_ins + self.baro_bias_m - z])
-        hm = ekf.baro_measurement(up)
-        hm[0, VEL] = up * dt
+        hm = ekf.baro_measurement(up, dt)
         s = float((hm @ self.p @ hm.T)[0, 0]) + self._baro_r[0, 0]
         if y[0] * y[0] > self.model.gate_sigma ** 2 * s:
             self.counters["baro_rejected"] = self.counters.get("baro_rejected", 0) + 1

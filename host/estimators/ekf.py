@@ -201,9 +201,11 @@ def init_baro_bias(p: np.ndarray, up_e: np.ndarray, baro_sigma_m: float) -> np.n
     return p
 
 
-def baro_measurement(up_e: np.ndarray) -> np.ndarray:
-    """H (1×16) for a barometric altitude z = h + b + n: ẑ − z = upᵀ·δp + e_h (− n)."""
+def baro_measurement(up_e: np.ndarray, dt_s: float = 0.0) -> np.ndarray:
+    """H (1×16) for a barometric altitude z = h + b + n taken ``dt_s`` after the state time:
+    ẑ − z = upᵀ·(δp + δv·dt) + e_h (− n), as ``gps_measurement``."""
     h = np.zeros((1, N_STATES))
     h[0, POS] = up_e
+    h[0, VEL] = up_e * dt_s
     h[0, I_BB] = 1.0
     return h

@@ -250,3 +250,11 @@ def test_baro_aiding_in_flight_stays_consistent():
     assert on.counters["baro_updates"] > 100
     assert n1.mean() < 4.0, n1.mean()
     assert e1.mean() < e0.mean(), (e1.mean(), e0.mean())
+
+
+def test_baro_h_carries_the_sample_time_offset():
+    """A sample dt after the state time sees δp + δv·dt (as gps_measurement does)."""
+    up = np.array([0.6, 0.0, 0.8])
+    h = ekf.baro_measurement(up, -0.05)
+    assert np.allclose(h[0, POS], up) and np.allclose(h[0, 3:6], -0.05 * up) and h[0, I_BB] == 1.0
+    assert np.array_equal(ekf.baro_measurement(up)[0, 3:6], np.zeros(3))
