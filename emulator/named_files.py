@@ -28,12 +28,34 @@ def resolve_named_toml(name_or_path: str | Path, directory: Path, kind: str,
     return q
 
 
-def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
-    """``path`` parsed as TOML; unreadable or invalid files raise ``error`` naming the file."""
+MAX_TOML_BYTES = 16 << 20     # a configuration file; anything bigger is a wrong path
+
+
+def read_text(path: Path, error: type[Exception], what: str = "file") -> str:
+    """``path`` as UTF-8 text; a directory, unreadable, huge or non-UTF-8 file raises ``error``
+    with one line naming the file and what was expected (never an OSError/UnicodeDecodeError)."""
+    path = Path(path)
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: invalid TOML: {exc}") from exc
+            data = fh.read(MAX_TOML_BYTES + 1)
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory, expected a {what}") from None
     except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror}") from exc
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise error(f"{path}: larger than {MAX_TOML_BYTES >> 20} MiB, expected a {what}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte {exc.start}: 0x{data[exc.start]:02x}), "
+                    f"expected a {what}") from None
+
+
+def read_toml(path: Path, error: type[Exception], what: str = "TOML file") -> dict[str, Any]:
+    """``path`` parsed as TOML; unreadable, non-UTF-8 or invalid files raise ``error`` with one
+    line naming the file (the one reader for scenarios, grades, presets and fault files)."""
+    text = read_text(path, error, what)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: invalid TOML: {exc}") from None

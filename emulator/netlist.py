@@ -152,5 +152,7 @@ def load(spec: str | Netlist | None) -> Netlist:
         return Netlist.parse(spec)
     p = Path(spec)
     if p.is_file():
-        return Netlist.parse(p.read_text())
+        from emulator.named_files import read_text
+
+        return Netlist.parse(read_text(p, NetlistError, "netlist text file"))
     raise NetlistError(f"unknown netlist {spec!r}: use one of {', '.join(VARIANTS)} or a file")

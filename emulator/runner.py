@@ -23,8 +23,16 @@ import numpy as np
 from emulator.clock import NS_PER_MS, NS_PER_S, Scheduler
 
 
+MIN_SPEED = 1e-3      # 1000 wall seconds per virtual second: slower is a typo, not a test
+MAX_SPEED = 1e6       # far beyond what the board can run at; use "max" for unpaced
+SLEEP_SLICE_S = 0.05  # paced runs sleep in pieces this long, so stop() acts at once
+
+
 def parse_speed(text: str | float) -> float | None:
-    """``"max"`` -> None (unpaced), ``"realtime"`` -> 1.0, a positive number -> that factor."""
+    """``"max"`` -> None (unpaced), ``"realtime"`` -> 1.0, a factor in
+    [``MIN_SPEED``, ``MAX_SPEED``] -> that factor; anything else raises a one-line ValueError."""
+    if isinstance(text, bool):
+        raise ValueError(f"speed must be 'max', 'realtime' or a factor, not {text!r}")
     if isinstance(text, (int, float)):
         value = float(text)
     else:
@@ -38,8 +46,9 @@ def parse_speed(text: str | float) -> float | None:
         except ValueError:
             raise ValueError(f"speed must be 'max', 'realtime' or a positive factor, "
                              f"not {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise ValueError(f"speed factor must be positive and finite, not {text!r}")
+    if not MIN_SPEED <= value <= MAX_SPEED:       # also NaN and inf
+        raise ValueError(f"speed factor must be between {MIN_SPEED:g} and {MAX_SPEED:g} "
+                         f"(or 'max' / 'realtime'), not {text!r}")
     return value
 
 
@@ -113,7 +122,10 @@ class Runner:
                 due_wall = wall0 + (target - t_start) / NS_PER_S / speed
                 now_wall = self._clock()
                 if now_wall < due_wall:
-                    self._sleep(due_wall - now_wall)
+                    rest = due_wall - now_wall
+                    while rest > 0 and not self._stop:      # stop() acts within a piece
+                        self._sleep(min(rest, SLEEP_SLICE_S))
+                        rest -= SLEEP_SLICE_S
                     now_wall = self._clock()
                 late.append(max(0, int((now_wall - due_wall) * NS_PER_S)))
             if hook is not None and hook(target) is False:

@@ -74,6 +74,7 @@ class HostPipeline:
         self.stats = LinkStats()
         self.on_frame = on_frame
         self.first_t_s: float | None = None
+        self.tail_partial_bytes = 0
         self._finished = False
 
     @property
@@ -130,9 +131,11 @@ class HostPipeline:
             self.stats.frames_missing += int(ev.missing)
 
     def finish(self) -> None:
-        """End of stream: flush pending GPS output (idempotent)."""
+        """End of stream: flush pending GPS output and note the bytes of a frame cut off by the
+        end (``tail_partial_bytes``: a recording stopped by a kill ends inside one); idempotent."""
         if not self._finished:
             self._finished = True
+            self.tail_partial_bytes = int(self.decoder.pending_bytes)
             self.ingest.finish()
             finish = getattr(self.navigator, "finish", None)
             if callable(finish):
@@ -147,7 +150,8 @@ class HostPipeline:
                 "gaps": s.gaps, "frames_missing": s.frames_missing, "reconnects": s.reconnects,
                 "messages": dict(self.ingest.counts), "gps": dict(self.ingest.gps.counters),
                 "ingest_bad_frames": self.ingest.bad_frames,
-                "board_resets": self.ingest.board_resets, "decoder": dec}
+                "board_resets": self.ingest.board_resets, "decoder": dec,
+                "tail_partial_bytes": self.tail_partial_bytes}
 
 
 def latest_estimate(navigator: Any) -> dict[str, Any]:
@@ -202,15 +206,28 @@ def _state_snapshot(nav: Any) -> dict[str, Any]:
     return row
 
 
+class LinkSilent(Exception):
+    """``run_live`` stopped because no frame arrived for ``silence_s`` wall seconds."""
+
+    def __init__(self, silence_s: float, frames: int, bytes_in: int) -> None:
+        self.silence_s, self.frames, self.bytes_in = silence_s, frames, bytes_in
+        what = "no frame at all" if frames == 0 else f"no frame after the first {frames}"
+        super().__init__(f"{what} for {silence_s:g} s ({bytes_in} bytes read): is a board "
+                         "streaming on this port?")
+
+
 def run_live(url: str, pipeline: HostPipeline, *, duration_s: float | None = None,
              until: Callable[[], bool] | None = None,
              on_tick: Callable[[HostPipeline, Any], None] | None = None, tick_s: float = 0.25,
-             reconnect: bool = True, port: Any | None = None) -> Any:
+             reconnect: bool = True, port: Any | None = None,
+             silence_s: float | None = None) -> Any:
     """Read ``url`` with a LinkReader until ``duration_s`` of board time has been received,
     ``until()`` is true or Ctrl-C; every received byte goes to the pipeline's recorder (on the
     reader thread, before decoding) and every event to the pipeline (on this thread), so the
     recording replays to the same estimates. ``on_tick(pipeline, link_stats)`` runs at most
-    every ``tick_s`` wall seconds (display; ≤ 4 Hz by default). Returns the final LinkStats."""
+    every ``tick_s`` wall seconds (display; ≤ 4 Hz by default). With ``silence_s``, no decoded
+    frame for that many wall seconds (from the start, or since the last frame) ends the run
+    with :class:`LinkSilent` (after the same clean-up). Returns the final LinkStats."""
     import queue
 
     from host.link import LinkReader
@@ -224,6 +241,8 @@ def run_live(url: str, pipeline: HostPipeline, *, duration_s: float | None = Non
     assert q is not None
     reader.start()
     next_tick = time.monotonic()
+    last_frame_wall, frames_seen = next_tick, 0
+    silent: LinkSilent | None = None
     try:
         while True:
             batch = []
@@ -243,6 +262,12 @@ def run_live(url: str, pipeline: HostPipeline, *, duration_s: float | None = Non
             if not reader.is_alive() and q.empty():
                 break
             now = time.monotonic()
+            if silence_s is not None:
+                if pipeline.stats.frames != frames_seen:
+                    frames_seen, last_frame_wall = pipeline.stats.frames, now
+                elif now - last_frame_wall >= silence_s:
+                    silent = LinkSilent(silence_s, frames_seen, reader.stats().bytes)
+                    break
             if on_tick is not None and now >= next_tick:
                 on_tick(pipeline, reader.stats())
                 next_tick = now + tick_s
@@ -259,6 +284,8 @@ def run_live(url: str, pipeline: HostPipeline, *, duration_s: float | None = Non
         pipeline.stats.reconnects = reader.stats().reconnects
         pipeline.recorder = rec
         pipeline.finish()
+    if silent is not None:
+        raise silent
     return reader.stats()
 
 
@@ -307,10 +334,14 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
     cal = options.get("calibration")
     calibration = CalibrationProfile.from_dict(cal) if isinstance(cal, dict) else None
     out = Path(out_dir) if out_dir is not None else directory / "replay"
+    try:
+        raw = raw_path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{raw_path}: cannot read the recording: {exc.strerror or exc}") from None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     nav = navigator_factory(options.get("navigator"), calibration)
-    pipe = replay_bytes(raw_path.read_bytes(), nav, calibration)
+    pipe = replay_bytes(raw, nav, calibration)
     est_path = out / ESTIMATES_NAME
     rows = write_estimates_csv(est_path, nav.estimates())
     sm_path = None

@@ -14,10 +14,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import platform
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
 
@@ -136,29 +137,57 @@ def versions() -> dict[str, str]:
 
 
 class Recorder:
-    """Writes ``raw.bin`` as bytes arrive; :meth:`close` writes ``meta.json`` and estimates."""
+    """Writes ``raw.bin`` as bytes arrive and ``meta.json`` at start and at :meth:`close`.
+
+    Crash-safe: every :meth:`write` goes straight to the file (unbuffered, one ``os.write``
+    loop per read, before the bytes are decoded), so after a SIGKILL ``raw.bin`` holds every
+    byte the host had read; ``meta.json`` is replaced atomically (temp file + ``os.replace``),
+    so it is always the start-time or the final version, never half of one.
+    ``update_meta(**keys)`` rewrites it (atomically) mid-run.
+    """
 
     def __init__(self, directory: str | Path, meta: dict[str, Any]) -> None:
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.meta = {"format": "insboard-recording/1", "versions": versions(), **meta}
-        self._raw: BinaryIO | None = (self.directory / RAW_NAME).open("wb")
+        self.meta = {"format": "insboard-recording/1", "versions": versions(), **meta,
+                     "complete": False}
+        self._fd: int | None = os.open(self.directory / RAW_NAME,
+                                       os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self.bytes_written = 0
         self._write_meta()
 
     def write(self, data: bytes) -> None:
-        if self._raw is not None and data:
-            self._raw.write(data)
-            self.bytes_written += len(data)
+        """Append ``data`` to raw.bin now (no user-space buffer: a kill loses nothing written)."""
+        fd = self._fd
+        if fd is None or not data:
+            return
+        view = memoryview(data)
+        while view:
+            n = os.write(fd, view)
+            view = view[n:]
+        self.bytes_written += len(data)
 
     def _write_meta(self) -> None:
-        (self.directory / META_NAME).write_text(json.dumps(self.meta, indent=2, default=str) + "\n")
+        text = json.dumps(self.meta, indent=2, default=str) + "\n"
+        final = self.directory / META_NAME
+        tmp = final.with_name(f".{META_NAME}.{os.getpid()}.tmp")
+        with tmp.open("w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, final)
+
+    def update_meta(self, **keys: Any) -> None:
+        """Merge ``keys`` into meta.json now (atomically)."""
+        self.meta.update(keys)
+        self._write_meta()
 
     def close(self, estimates: Any | None = None, summary: dict[str, Any] | None = None) -> None:
-        if self._raw is not None:
-            self._raw.close()
-            self._raw = None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
         self.meta["raw_bytes"] = self.bytes_written
+        self.meta["complete"] = True
         if summary:
             self.meta["summary"] = summary
         self._write_meta()
@@ -167,8 +196,21 @@ class Recorder:
 
 
 def load_meta(directory: str | Path) -> dict[str, Any]:
-    """meta.json of a recording (an empty dict when it is missing)."""
+    """meta.json of a recording (an empty dict when it is missing); a meta.json that is not a
+    JSON object raises ValueError with one line naming the file."""
     p = Path(directory) / META_NAME
     if not p.exists():
         return {}
-    return json.loads(p.read_text())
+    try:
+        meta = json.loads(p.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{p}: not UTF-8 text, expected a JSON object") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: invalid JSON ({exc.msg} at line {exc.lineno}), "
+                         "expected a JSON object") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{p}: a JSON {type(meta).__name__.replace('NoneType', 'null')}, "
+                         "expected a JSON object (the recording's meta data)")
+    return meta

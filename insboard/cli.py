@@ -1,5 +1,12 @@
 """The ``insboard`` command: one entry point, one module per subcommand.
 
+insboard emulates a low-cost INS/GPS sensor board (a 2007 thesis's dsPIC board: MEMS gyros and
+accelerometer, pressure, magnetometers, pitot, GPS, flash log) -- hardware and firmware -- and
+ships the host software that reads it, so navigation code can be tested end to end before and
+beside the real board: ``insboard emulate`` serves the board on a pty or TCP port for your own
+program, ``insboard host`` reads a board (emulated or real), ``insboard rehearse`` runs both
+over a real pty and scores the estimates against the world's truth.
+
 Each subcommand lives in ``insboard/commands/<name>.py`` and defines ``HELP`` (one line),
 ``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only when their
 subcommand runs, so ``insboard --help`` stays fast and a broken optional part cannot take the
@@ -11,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -34,8 +43,18 @@ class _Parser(argparse.ArgumentParser):
     """argparse that exits with status 2 and a one-line error, never a traceback."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so every command stops the same way, writing what it has."""
+
+
+EXIT_INTERNAL = 70      # EX_SOFTWARE: an exception no check caught -- a bug, said in one line
+
+
+def _on_sigterm(_signum: int, _frame: object) -> None:
+    raise Terminated()
 
 
 def _command_module(name: str):
@@ -45,7 +64,8 @@ def _command_module(name: str):
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser; subcommand arguments are added for ``only`` (the one being run)."""
-    parser = _Parser(prog="insboard", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="insboard", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="store_true", help="print versions and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, help_line in SUBCOMMANDS.items():
@@ -74,13 +94,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    old_term = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:              # not the main thread (in-process callers): leave it
+        old_term = None
+    try:
+        return _run(args)
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The chosen subcommand's ``run``, every way out of it mapped to an exit status."""
     try:
         return int(_command_module(args.command).run(args) or 0)
+    except Terminated:
+        print(f"insboard {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"insboard {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as exc:  # noqa: BLE001 - the last net: one line, never a traceback
+        if os.environ.get("INSBOARD_TRACEBACK"):
+            raise
+        where = exc.__traceback__
+        while where is not None and where.tb_next is not None:
+            where = where.tb_next
+        at = (f" at {os.path.basename(where.tb_frame.f_code.co_filename)}:{where.tb_lineno}"
+              if where is not None else "")
+        print(f"insboard {args.command}: internal error: {type(exc).__name__}: {exc}{at} "
+              f"(a bug; INSBOARD_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

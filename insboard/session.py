@@ -60,18 +60,12 @@ class Fault:
 
 
 def parse_speed(text: str) -> float | None:
-    """None for max, 1.0 for realtime, else a positive factor."""
-    if text == "max":
-        return None
-    if text == "realtime":
-        return 1.0
+    """None for max, 1.0 for realtime, else a factor (``emulator.runner.parse_speed``'s range)."""
+    from emulator.runner import parse_speed as runner_speed
     try:
-        v = float(text)
-    except ValueError:
-        raise SessionError(f"bad --speed {text!r}: expected realtime, max or a positive factor") from None
-    if not v > 0:
-        raise SessionError(f"bad --speed {text!r}: the factor must be > 0")
-    return v
+        return runner_speed(text)
+    except ValueError as exc:
+        raise SessionError(f"bad --speed: {exc}") from None
 
 
 def load_faults(path: str) -> list[Fault]:

@@ -8,10 +8,11 @@ a typo never silently falls back to a default. See docs/gps.md for every key.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+from emulator.named_files import read_toml
 
 PRESET_DIR = Path(__file__).with_name("presets")
 NMEA_SENTENCES = ("GGA", "RMC", "VTG", "GSA", "GSV")
@@ -203,8 +204,5 @@ def load_preset(name_or_path: str | Path | GpsPreset) -> GpsPreset:
     if not path.is_file():
         raise PresetError(f"unknown GPS preset {str(name_or_path)!r} "
                           f"(built in: {', '.join(preset_names())}; or give a .toml path)")
-    try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise PresetError(f"cannot read GPS preset {path}: {exc}") from None
+    table = read_toml(path, PresetError, "GPS preset TOML file")
     return preset_from_dict(table, name=path.stem)

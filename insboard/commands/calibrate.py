@@ -75,19 +75,38 @@ def _fail(msg: str) -> int:
     return 2
 
 
+def _write(out: Path, text: str) -> int | None:
+    """Write ``text`` to ``out``; None on success, else the exit status after a one-line error."""
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        return _fail(f"--out {out}: cannot write: {exc.strerror or exc}")
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from host.app import replay_bytes
     from host.ingest import CalibrationProfile
 
+    from insboard.paths import PathError, check_input_file, check_output_file
+
     rec = Path(args.recording)
     raw_path = rec / "raw.bin"
-    if not raw_path.is_file():
+    if not rec.is_dir() or not raw_path.exists():
         return _fail(f"{rec}: not a recording (no raw.bin)")
-    sink = _Collect()
-    replay_bytes(raw_path.read_bytes(), sink)
     out = Path(args.out) if args.out else rec / f"{args.kind}_calibration.json"
+    try:           # the output is checked before the (long) pass over the recording
+        check_input_file(raw_path, "recording")
+        check_output_file(out, "--out")
+        raw = raw_path.read_bytes()
+    except PathError as exc:
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"{raw_path}: cannot read the recording: {exc.strerror or exc}")
+    sink = _Collect()
+    replay_bytes(raw, sink)
     if args.kind == "compass":
         from host.estimators.compass import CompassCalibration
 
@@ -105,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
             cal = CompassCalibration.from_rotation(mag, source=str(rec))
         except (ValueError, np.linalg.LinAlgError) as exc:
             return _fail(f"{rec}: compass fit failed ({exc}); was the board turned through 360°?")
-        out.write_text(cal.to_json() + "\n")
+        if (err := _write(out, cal.to_json() + "\n")) is not None:
+            return err
         print(f"hard iron {np.round(cal.hard_iron_apm, 3).tolist()} A/m, soft iron "
               f"{np.round(cal.soft_iron, 4).tolist()} ({len(mag)} of {len(sink.mag)} samples, "
               f"taken while turning) -> {out}")
@@ -125,16 +145,17 @@ def run(args: argparse.Namespace) -> int:
     base: dict[str, Any] = {}
     if out.exists():
         try:
-            base = json.loads(out.read_text())
+            base = json.loads(out.read_bytes().decode("utf-8"))
             CalibrationProfile.from_dict(base)
             if "compass" not in base and ("hard_iron_apm" in base or "soft_iron" in base):
                 base = {"compass": base}          # a bare compass file: keep it nested
-        except (ValueError, TypeError):
-            return _fail(f"{out}: exists and is not a calibration profile")
+        except (ValueError, TypeError, AttributeError, OSError):
+            return _fail(f"{out}: exists and is not a calibration profile (a JSON object)")
     base.update(gyro_offset_dps=[float(v) for v in gyro_off],
                 accel_offset_mps2=[float(v) for v in accel_off])
     profile = CalibrationProfile.from_dict(base)
-    out.write_text(profile.to_json() + "\n")
+    if (err := _write(out, profile.to_json() + "\n")) is not None:
+        return err
     print(f"gyro offsets {np.round(gyro_off, 4).tolist()} °/s, accel offsets "
           f"{np.round(accel_off, 4).tolist()} m/s² (g = {g:.5f}, {len(gyro_dps)} samples) -> {out}")
     return 0

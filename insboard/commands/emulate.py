@@ -9,13 +9,26 @@ import sys
 HELP = "run the emulated board (hardware + firmware) on a pty, TCP port or file"
 
 
+def speed_arg(text: str) -> str:
+    """argparse type for ``--speed``: rejected at once (exit 2) unless max, realtime or a factor
+    in the runner's range; the text itself is passed on."""
+    from emulator.runner import parse_speed
+
+    try:
+        parse_speed(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="drive", help="built-in scenario name or TOML file")
     parser.add_argument("--grade", default="thesis", help="sensor grade name or TOML file")
     parser.add_argument("--gps-preset", default="thesis", help="GPS preset name or TOML file")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--duration", type=float, default=None, help="virtual seconds (default: scenario end)")
-    parser.add_argument("--speed", default="realtime", help="realtime | max | FACTOR")
+    parser.add_argument("--speed", type=speed_arg, default="realtime",
+                        help="realtime | max | FACTOR (0.001 .. 1e6)")
     parser.add_argument("--link", default="pty", help="pty | tcp:PORT | file:PATH (UART1)")
     parser.add_argument("--link-name", default=None, help="symlink to the pty slave")
     parser.add_argument("--gps-link", default=None, help="pty | tcp:PORT | file:PATH for the raw GPS UART")
@@ -29,8 +42,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from insboard.paths import PathError, check_output_file
     from insboard.session import Session, SessionConfig, SessionError
 
+    try:          # outputs written at the end (or all along): checked before the run
+        for what, path in (("--truth", args.truth), ("--vcd", args.vcd), ("--flash", args.flash)):
+            if path:
+                check_output_file(path, what)
+    except PathError as exc:
+        print(f"insboard emulate: error: {exc}", file=sys.stderr)
+        return 2
     cfg = SessionConfig(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
                         seed=args.seed, duration_s=args.duration, speed=args.speed, link=args.link,
                         link_name=args.link_name, gps_link=args.gps_link, truth=args.truth,

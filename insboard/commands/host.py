@@ -20,6 +20,19 @@ def _positive(text: str) -> float:
     return v
 
 
+DEFAULT_TIMEOUT_S = 10.0
+
+
+def _timeout(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds >= 0: {text!r}")
+    return v
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", required=True, metavar="URL",
                         help="serial device or pyserial URL (/dev/pts/7, socket://127.0.0.1:5760)")
@@ -32,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
     parser.add_argument("--calibration", metavar="FILE",
                         help="calibration profile JSON (or a compass calibration JSON)")
+    parser.add_argument("--timeout-s", type=_timeout, default=DEFAULT_TIMEOUT_S, metavar="S",
+                        help=f"stop with exit 1 when no frame arrives for S wall seconds "
+                             f"(default {DEFAULT_TIMEOUT_S:g}; 0 = wait for ever)")
 
 
 def _fail(msg: str) -> int:
@@ -40,7 +56,7 @@ def _fail(msg: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from host.app import HostPipeline, make_navigator, run_live
+    from host.app import HostPipeline, LinkSilent, make_navigator, run_live
     from host.display import LiveDisplay, PlainLog
     from host.ingest import CalibrationProfile
     from host.record import Recorder
@@ -61,6 +77,13 @@ def run(args: argparse.Namespace) -> int:
     nav = make_navigator(nav_config, cal)
     recorder = None
     if args.record:
+        from insboard.paths import PathError, check_output_dir
+
+        try:
+            check_output_dir(args.record, "--record")
+        except PathError as exc:
+            port.close()
+            return _fail(str(exc))
         try:
             recorder = Recorder(args.record, {
                 "port": args.port, "started_utc": datetime.now(timezone.utc).isoformat(),
@@ -72,12 +95,15 @@ def run(args: argparse.Namespace) -> int:
             return _fail(f"cannot record into {args.record!r}: {exc}")
     pipe = HostPipeline(nav, cal, recorder)
     view = PlainLog() if args.no_display or not sys.stderr.isatty() else LiveDisplay()
-    interrupted = False
+    status, why = 0, ""
     try:
         with view:
-            run_live(args.port, pipe, duration_s=args.duration, on_tick=view.tick, port=port)
-    except KeyboardInterrupt:
-        interrupted = True
+            run_live(args.port, pipe, duration_s=args.duration, on_tick=view.tick, port=port,
+                     silence_s=args.timeout_s or None)
+    except LinkSilent as exc:
+        status, why = 1, f"insboard host: error: {args.port}: {exc} (--timeout-s)"
+    except KeyboardInterrupt as exc:     # Ctrl-C, or SIGTERM (insboard.cli.Terminated)
+        status = 143 if type(exc).__name__ == "Terminated" else 130
     summary = pipe.summary()
     if recorder is not None:
         recorder.close(nav.estimates(), summary)
@@ -85,4 +111,6 @@ def run(args: argparse.Namespace) -> int:
           f"gaps {summary['gaps']} ({summary['frames_missing']} frames lost), "
           f"GPS epochs {summary['gps']['epochs']}"
           + (f"; recorded into {args.record}" if recorder else ""), file=sys.stderr)
-    return 130 if interrupted else 0
+    if why:
+        print(why, file=sys.stderr)
+    return status

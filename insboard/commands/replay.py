@@ -15,20 +15,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="output directory (default DIR/replay)")
 
 
+def _fail(msg: str) -> int:
+    print(f"insboard replay: error: {msg}", file=sys.stderr)
+    return 2
+
+
 def run(args: argparse.Namespace) -> int:
     from host.app import replay_recording
+    from host.record import load_meta
+    from insboard.paths import PathError, check_input_file, check_output_dir
 
     rec = Path(args.directory)
-    if not (rec / "raw.bin").is_file():
-        print(f"insboard replay: error: {rec}: not a recording (no raw.bin)", file=sys.stderr)
-        return 2
+    if not rec.is_dir():
+        return _fail(f"{rec}: not a recording folder")
+    if not (rec / "raw.bin").exists():
+        return _fail(f"{rec}: not a recording (no raw.bin)")
+    try:
+        check_input_file(rec / "raw.bin", "recording")
+        check_output_dir(args.out or rec / "replay", "--out")
+        meta = load_meta(rec)
+    except (PathError, ValueError) as exc:
+        return _fail(str(exc))
     try:
         res = replay_recording(rec, args.out, smooth=args.smooth)
     except (ValueError, OSError) as exc:
-        print(f"insboard replay: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
     s = res.summary
     print(f"replayed {s['bytes_in']} bytes, {s['frames']} frames ({s['corruptions']} corrupt, "
           f"{s['frames_missing']} missing) in {res.wall_s:.2f} s: {res.rows} estimates -> "
           f"{res.estimates_csv}" + (f", smoothed -> {res.smoothed_csv}" if res.smoothed_csv else ""))
+    tail = s.get("tail_partial_bytes", 0)
+    if tail:
+        print(f"the last frame is truncated: raw.bin ends {tail} bytes into it", file=sys.stderr)
+    if meta.get("complete") is False:
+        print("note: the recording was not closed (meta.json is the start-time version: the host "
+              "was killed or crashed); everything it had read is in raw.bin", file=sys.stderr)
     return 0
