@@ -25,6 +25,7 @@ NS_PER_S = 1_000_000_000
 STEP_NS = 5_000_000                 # max speed: 5 ms slices (link latency bound)
 REALTIME_STEP_NS = 2_000_000        # paced runs: 2 ms slices (pacing granularity)
 STALL_PENDING_BYTES = 16_384        # max mode: wait for the client above this much pending
+TRUTH_PERIOD_NS = NS_PER_S          # truth rows are written in batches of 1 s of virtual time
 FAULT_KINDS = {"gps_outage": ("duration_s",), "spi_overclock": ("duration_s", "factor"),
                "link_drop": ("duration_s",), "rail_droop": ("duration_s", "volts", "rail")}
 APPLIED_FAULTS = {"link_drop", "rail_droop", "gps_outage", "spi_overclock"}
@@ -152,7 +153,7 @@ class Session:
                 outages = [(f.at_s, f.at_s + float(f.params.get("duration_s", 30.0)))
                            for f in self.faults if f.kind == "gps_outage"]
                 self.gps = _RecordingGps(GpsReceiverModel(self.trajectory, cfg.gps_preset, cfg.seed),
-                                         outages)
+                                         outages, keep=bool(cfg.truth))
             except (ValueError, OSError) as exc:
                 raise SessionError(f"gps preset {cfg.gps_preset!r}: {exc}") from None
         end = float(self.trajectory.duration_s)
@@ -222,7 +223,7 @@ class Session:
         board.power_on(self.firmware)
         end_ns = int(self.duration_s * NS_PER_S)
         wall0 = time.perf_counter()
-        state = {"next_progress": 0.0, "link_down_until": -1}
+        state = {"next_progress": 0.0, "link_down_until": -1, "next_truth_ns": 0}
         faults = list(self.faults)
         restores: list[tuple[int, str, float]] = []   # (t_ns, rail, volts) to give back
         max_speed = self.factor is None
@@ -260,11 +261,9 @@ class Session:
             if rx:
                 self.bytes_in += len(rx)
                 uart1.send_from_host(rx)
-            if self.truth is not None:
-                self.truth.advance(t / NS_PER_S)
-                if self.gps is not None:
-                    for ep in self.gps.take_until(t / NS_PER_S):
-                        self.truth.write_epoch(ep)
+            if self.truth is not None and t >= state["next_truth_ns"]:
+                state["next_truth_ns"] = t + TRUTH_PERIOD_NS
+                self._write_truth(t)
             if max_speed:                 # never outrun a slow pty/TCP client: stall on a full link
                 while link.pending_bytes() > STALL_PENDING_BYTES and not self._stopped:
                     link.wait_writable(0.2)
@@ -286,6 +285,8 @@ class Session:
             t = runner.t_ns
             self.lateness_s = [ns / NS_PER_S for ns in runner.lateness_ns]
         self.t_ns = t
+        if self.truth is not None:
+            self._write_truth(t)
         link_down_until = state["link_down_until"]
         # let the last bytes leave the UART, then drain the link
         done_ns = board.uart1.next_tx_done_ns()
@@ -302,6 +303,13 @@ class Session:
         while link.pending_bytes() and time.perf_counter() < deadline:
             link.wait_writable(0.2)
         self.wall_s = time.perf_counter() - wall0
+
+    def _write_truth(self, t_ns: int) -> None:
+        """Truth rows up to ``t_ns`` and the GPS epochs handed out by then."""
+        self.truth.advance(t_ns / NS_PER_S)
+        if self.gps is not None:
+            for ep in self.gps.take_until(t_ns / NS_PER_S):
+                self.truth.write_epoch(ep)
 
     def _overclock(self, factor: float | None) -> None:
         """spi_overclock fault: SPI2 runs ``factor`` × the SCLK the firmware asks for (a wrong
@@ -358,8 +366,10 @@ class _RecordingGps:
     PPS, no bytes (an antenna/receiver failure, unlike a sky outage of the scenario, where the
     receiver keeps reporting "no fix"); epochs inside a window are skipped."""
 
-    def __init__(self, inner: Any, outages: list[tuple[float, float]] | None = None) -> None:
+    def __init__(self, inner: Any, outages: list[tuple[float, float]] | None = None,
+                 keep: bool = True) -> None:
         self.inner = inner
+        self.keep = keep              # False: no truth file, so nothing takes the epochs
         self.baudrate = inner.baudrate
         self.rate_hz = inner.rate_hz
         self.outages = outages or []
@@ -371,7 +381,8 @@ class _RecordingGps:
         while any(a <= ep.t_s < b for a, b in self.outages):
             self._skip += 1
             ep = self.inner.epoch(index + self._skip)
-        self._epochs.append(ep)
+        if self.keep:
+            self._epochs.append(ep)
         return ep
 
     def take_until(self, t_s: float) -> list[Any]:

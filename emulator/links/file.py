@@ -22,7 +22,7 @@ class FileLink(BufferedLink):
         self.description = f"file:{self.path}"
         self.counters.clients_seen = 1
         self.flush_interval_s = flush_interval_s
-        self._last_flush = time.monotonic()
+        self._last_flush = float("-inf")        # the first write goes out at once
 
     def _send(self, data: memoryview) -> int:
         n = self._fh.write(data)

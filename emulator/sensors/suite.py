@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 from emulator.seeding import rng
 from emulator.sensors.api import SensedInputs
@@ -31,7 +30,7 @@ from emulator.sensors.grade import Grade, load_grade
 from emulator.world import earth, magnetic
 from emulator.world.atmosphere import geopotential_m, pitot_dp_pa
 from emulator.world.scenario import Environment
-from emulator.world.trajectory import C_ALT, C_LAT, C_LON, GridTrajectory, N_COLS
+from emulator.world.columns import C_ALT, C_LAT, C_LON, N_COLS
 
 FINE_HZ = 1000.0
 BLOCK = 1000
@@ -79,10 +78,15 @@ class _Drift:
         if self.q == 0.0 and self.k == 0.0:
             return np.zeros((n_fine, self.n_ch))
         if self.q > 0.0:
-            w = self.gen_gm.standard_normal((n, self.n_ch))
-            y, _ = lfilter([self.q], [1.0, -self.phi], w, axis=0, zi=(self.phi * self.gm)[None, :])
-            self.gm = y[-1].copy()
-            out += y
+            w = self.gen_gm.standard_normal((n, self.n_ch)) * self.q
+            phi = self.phi
+            for c in range(self.n_ch):   # y[k] = phi y[k-1] + q w[k] (AR(1)), on plain floats
+                y, col = float(self.gm[c]), []
+                for wk in w[:, c].tolist():
+                    y = wk + phi * y
+                    col.append(y)
+                out[:, c] = col
+                self.gm[c] = y
         if self.k > 0.0:
             r = self.rw + np.cumsum(self.gen_rw.standard_normal((n, self.n_ch)) * self.k, axis=0)
             self.rw = r[-1].copy()
@@ -177,15 +181,12 @@ class SensorSuite:
     # --- blocks ---
     def _truth_rows(self, t: np.ndarray) -> np.ndarray:
         tr = self.trajectory
-        if isinstance(tr, GridTrajectory):
-            if tr.rate_hz == FINE_HZ and t[0] >= 0.0:
-                j0 = int(round(t[0] * FINE_HZ))
-                if j0 + t.size <= tr.table.shape[0]:
-                    return tr.table[j0:j0 + t.size]
-            x = np.clip(t * tr.rate_hz, 0.0, tr.table.shape[0] - 1.0)
-            i = np.minimum(x.astype(np.int64), tr.table.shape[0] - 2)
-            a = (x - i)[:, None]
-            return tr.table[i] * (1.0 - a) + tr.table[i + 1] * a
+        grid_rows = getattr(tr, "grid_rows", None)
+        if grid_rows is not None:          # a gridded trajectory: rows at (a multiple of) 1 kHz
+            m = tr.rate_hz / FINE_HZ
+            if m == int(m):
+                m = int(m)
+                return grid_rows(int(round(t[0] * FINE_HZ)) * m, (t.size - 1) * m + 1)[::m]
         rows = np.empty((t.size, N_COLS))
         for k, tk in enumerate(t):
             s = tr.truth_at(float(tk))

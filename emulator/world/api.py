@@ -38,8 +38,12 @@ class TruthSample:
 class Trajectory(Protocol):
     """A truth trajectory, sampled internally at >= 1 kHz and interpolated between.
 
-    Implemented by :class:`emulator.world.trajectory.GridTrajectory` (built from a scenario or a
-    replayed CSV); ``emulator.world.loader.load_trajectory(name_or_path)`` makes one.
+    Implemented by :class:`emulator.world.stream.StreamingTrajectory` (a scenario or a replayed
+    CSV, made in bounded blocks as it is read; ``emulator.world.loader.load_trajectory(name_or_
+    path)`` makes one) and by :class:`emulator.world.trajectory.GridTrajectory` (a whole grid in
+    memory, for tools and tests). Both also offer ``rate_hz`` and ``grid_rows(j0, n)`` (the grid
+    rows themselves, as the sensors and the truth writer read them); other implementations need
+    only ``truth_at``. Reads come with times near the present: far back in time is recomputed.
     """
 
     start_utc: datetime

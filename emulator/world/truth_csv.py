@@ -27,12 +27,15 @@ from typing import IO
 
 import numpy as np
 
+from emulator.world.columns import C_ALT, C_GPS, C_LAT, C_ROLL, C_YAW
+
 TRUTH_COLUMNS = ("t_s", "pos_x_e_m", "pos_y_e_m", "pos_z_e_m", "vel_x_e_mps", "vel_y_e_mps",
                  "vel_z_e_mps", "roll_deg", "pitch_deg", "yaw_deg", "lat_deg", "lon_deg", "alt_m",
                  "gps_visible")
 GPS_COLUMNS = ("t_s", "has_fix", "fix_x_e_m", "fix_y_e_m", "fix_z_e_m", "err_x_e_m", "err_y_e_m",
                "err_z_e_m")
 ROW_PERIOD_S = 0.01
+_ROW = "%.2f,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%.9f,%.9f,%.4f,%d\n"
 
 
 def gps_path_for(path: str | Path) -> Path:
@@ -64,19 +67,40 @@ class TruthWriter:
     def advance(self, t_s: float) -> int:
         """Write all rows due up to ``t_s``; returns how many were written."""
         last_k = int(t_s / ROW_PERIOD_S + 1e-9)
-        lines = []
-        for k in range(self._next_k, last_k + 1):
-            s = self.trajectory.truth_at(k * ROW_PERIOD_S)
-            p, v = s.pos_e_m, s.vel_e_mps
-            lines.append(f"{k * ROW_PERIOD_S:.2f},{p[0]:.4f},{p[1]:.4f},{p[2]:.4f},{v[0]:.5f},{v[1]:.5f},"
-                         f"{v[2]:.5f},{s.roll_deg:.6f},{s.pitch_deg:.6f},{s.yaw_deg:.6f},{s.lat_deg:.9f},"
-                         f"{s.lon_deg:.9f},{s.alt_m:.4f},{int(s.gps_visible)}\n")
-        if lines:
+        k0 = self._next_k
+        n = last_k + 1 - k0
+        if n <= 0:
+            return 0
+        rows = self._rows(k0, n)
+        if rows is None:
+            lines = []
+            for k in range(k0, last_k + 1):
+                s = self.trajectory.truth_at(k * ROW_PERIOD_S)
+                p, v = s.pos_e_m, s.vel_e_mps
+                lines.append(_ROW % (k * ROW_PERIOD_S, p[0], p[1], p[2], v[0], v[1], v[2], s.roll_deg,
+                                     s.pitch_deg, s.yaw_deg, s.lat_deg, s.lon_deg, s.alt_m, s.gps_visible))
             self._fh.write("".join(lines))
-        n = len(lines)
-        self._next_k = max(self._next_k, last_k + 1)
+        else:
+            cols = np.empty((n, len(TRUTH_COLUMNS)))
+            cols[:, 0] = np.arange(k0, last_k + 1) * ROW_PERIOD_S
+            cols[:, 1:7] = rows[:, 0:6]
+            cols[:, 7:10] = np.degrees(rows[:, C_ROLL:C_YAW + 1])
+            cols[:, 10:13] = rows[:, C_LAT:C_ALT + 1]
+            cols[:, 13] = rows[:, C_GPS] > 0.5
+            self._fh.write((_ROW * n) % tuple(cols.ravel().tolist()))
+        self._next_k = last_k + 1
         self.rows_written += n
         return n
+
+    def _rows(self, k0: int, n: int):
+        """Truth table rows at k * 10 ms, k = k0 .. k0 + n - 1, from a gridded trajectory
+        (None for another kind: then ``truth_at`` per row)."""
+        grid_rows = getattr(self.trajectory, "grid_rows", None)
+        m = getattr(self.trajectory, "rate_hz", 0.0) * ROW_PERIOD_S
+        if grid_rows is None or abs(m - round(m)) > 1e-9 or round(m) < 1:
+            return None
+        m = int(round(m))
+        return grid_rows(k0 * m, (n - 1) * m + 1)[::m]
 
     def gps_epoch(self, t_s: float, has_fix: bool, fix_pos_e_m=None, fix_err_e_m=None) -> None:
         """One GPS epoch row (e.g. from an ``emulator.gps.api.GpsEpoch``)."""

@@ -61,15 +61,20 @@ def _show(name: str, build: bool) -> int:
     if build:
         import numpy as np
 
-        from emulator.world.trajectory import build_trajectory
-        tr = build_trajectory(scn)
-        vel = tr.table[:, 3:6]
-        speed = np.linalg.norm(vel, axis=1)
-        dist = float(np.sum(speed) / tr.rate_hz)
-        gps_off = float(np.sum(tr.table[:, 27] < 0.5) / tr.rate_hz)
-        print(f"  built     {tr.table.shape[0]} samples at {tr.rate_hz:g} Hz; distance {dist:.1f} m, "
-              f"max speed {speed.max():.2f} m/s, GPS hidden {gps_off:.1f} s, "
-              f"altitude {tr.table[:, 23].min():.1f}..{tr.table[:, 23].max():.1f} m")
+        from emulator.world.trajectory import stream_trajectory
+        tr = stream_trajectory(scn)              # block by block: any length fits in memory
+        dist = gps_off = 0.0
+        v_max, alt_lo, alt_hi = 0.0, np.inf, -np.inf
+        for b, blk in enumerate(tr.iter_blocks()):
+            rows = blk if b == 0 else blk[1:]    # consecutive blocks share one row
+            speed = np.linalg.norm(rows[:, 3:6], axis=1)
+            dist += float(np.sum(speed)) / tr.rate_hz
+            gps_off += float(np.sum(rows[:, 27] < 0.5)) / tr.rate_hz
+            v_max = max(v_max, float(speed.max()))
+            alt_lo, alt_hi = min(alt_lo, float(rows[:, 23].min())), max(alt_hi, float(rows[:, 23].max()))
+        print(f"  built     {tr.source.n_rows} samples at {tr.rate_hz:g} Hz; distance {dist:.1f} m, "
+              f"max speed {v_max:.2f} m/s, GPS hidden {gps_off:.1f} s, "
+              f"altitude {alt_lo:.1f}..{alt_hi:.1f} m")
     return 0
 
 
