@@ -98,6 +98,9 @@ class BoardHal:
             raise ValueError(f"no timer {index!r}: the dsPIC30F has timers "
                              f"{TIMER_INDICES[0]}..{TIMER_INDICES[-1]}") from None
 
+    def post(self, callback: Callable[[], None]) -> None:
+        self._board.cpu.interrupt(callback)
+
     def reset(self) -> None:
         self._board.cpu.request_reset()
 

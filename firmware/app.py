@@ -9,8 +9,13 @@
 * timer 1: IMU cycle (gyros + accelerometer) at ``imu_rate_hz``; timer 2: ADC cycle (mag x/y/z,
   pitot) at ``adc_rate_hz``; timer 3: status at ``status_rate_hz``; timer 4 (100 Hz): SCP1000
   DRDY poll → ``air_data``, GPS idle flush, flash-log service and log download;
-* UART1 RX irq → command decoder; UART2 RX irq → GPS passthrough (raw copy to the second UART
-  and ``gps_bytes`` chunks); PPS capture irq → ``gps_pps``.
+* UART1 RX irq (higher priority: it preempts flash service, self-test and SPI work at their
+  blocking points) → RAM ring buffer → ``hal.post`` → command decoder and queue; commands run
+  while UART1 has room for their answers (telemetry yields to a command backlog). OERR is
+  cleared in the irq after reading the five characters it keeps, and counted; what is still
+  lost is counted (``uart1_overruns`` OERR events, ``rx_ring_dropped`` bytes, ``cmd_dropped``
+  commands). UART2 RX irq (same priority) → GPS passthrough (raw copy to the second UART and
+  ``gps_bytes`` chunks); PPS capture irq → ``gps_pps``.
 
 Each cycle's timestamp is the board clock at its start. Callbacks never nest (HAL contract), so
 one SPI transaction runs at a time. A frame for which UART1's TX buffer lacks room is dropped
@@ -43,6 +48,8 @@ _ID_STATUS = MSG_ID["status"]
 _ID_HELLO = MSG_ID["hello"]
 _U16, _U32 = 0xFFFF, 0xFFFFFFFF
 _ADC_FULL = 4095
+RX_RING_BYTES = 1024     # UART1 receive ring in RAM (the 4-deep FIFO is emptied into it)
+ISR_PRIORITY = 2         # UART RX interrupts above the timers' level
 
 
 class Counters:
@@ -50,7 +57,7 @@ class Counters:
 
     __slots__ = ("spi_empty_reads", "cmd_rejected", "sched_overruns", "adc_clips",
                  "frames_dropped_tx", "gps_bytes_dropped", "frames_sent", "bytes_sent",
-                 "commands")
+                 "commands", "uart1_oerr", "uart2_oerr", "rx_ring_dropped", "cmd_dropped")
 
     def __init__(self) -> None:
         for name in self.__slots__:
@@ -95,8 +102,8 @@ class BoardFirmware:
         self.gps_last_rx_us = 0
         self.gps_seen = False
         self.pps_count = 0
-        self.uart1_overruns = 0
-        self.uart2_overruns = 0
+        self.rx_ring = bytearray()
+        self._cmd_posted = False
         self.read_cursor = 0           # log download: next address, end
         self.read_end = 0
         self.read_req_id = 0
@@ -118,8 +125,8 @@ class BoardFirmware:
             self.log.mount()
         self.streaming = cfg.stream_at_boot
         self.send_hello()
-        hal.uart1.irq(self.on_uart1_rx)
-        hal.uart2.irq(self.on_uart2_rx)
+        hal.uart1.irq(self.on_uart1_rx, priority=ISR_PRIORITY)
+        hal.uart2.irq(self.on_uart2_rx, priority=ISR_PRIORITY)
         hal.pps.irq(self.on_pps)
         self.arm_timer(TIMER_IMU, self.imu_rate_hz, self.imu_cycle)
         self.arm_timer(TIMER_ADC, self.adc_rate_hz, self.adc_cycle)
@@ -180,7 +187,7 @@ class BoardFirmware:
             self.log.append(frame)
         if not live:
             return False
-        if self._uart1.tx_free() - len(frame) < (0 if priority else self._reserve):
+        if self.commands.queue or self._uart1.tx_free() - len(frame) < (0 if priority else self._reserve):
             self.n.frames_dropped_tx += 1
             return False
         self._uart1.write(frame)
@@ -259,6 +266,8 @@ class BoardFirmware:
             self.send(_ID_AIR, (p, temp), now, stream=STREAM["air"])
         if self.gps_buf and now - self.gps_last_rx_us >= self.cfg.gps_idle_flush_us:
             self._gps_chunk(len(self.gps_buf), self.gps_last_rx_us)
+        if self.commands.queue:
+            self.commands.run_queued()
         if self.flash_ok:
             self.log.service()
             if self.reading:
@@ -272,17 +281,15 @@ class BoardFirmware:
         vref = adc["rail_5v"].reference_voltage
         rail5 = round((adc["rail_5v"].read_u16() >> 4) * vref / 4096 * 2.0 * 1000)
         rail9 = round((adc["rail_9v"].read_u16() >> 4) * vref / 4096 * 3.3 * 1000)
-        self.uart1_overruns = self.hal.uart1.overruns()
-        self.uart2_overruns = self.hal.uart2.overruns()
         n = self.n
         spi_faults = (sum(g.faults for g in self.gyros) + self.accel.faults + self.pressure.faults
                       + self.flash.faults)
         return (self.clock.ticks_us() // 1000 & _U32, min(rail5, _U16), min(rail9, _U16), self.state(),
                 self.selftest, min(spi_faults, _U16), min(n.spi_empty_reads, _U16),
-                min(self.uart1_overruns, _U16), min(self.uart2_overruns, _U16),
+                min(n.uart1_oerr, _U16), min(n.uart2_oerr, _U16),
                 min(n.cmd_rejected, _U16), min(n.sched_overruns, _U16), min(n.adc_clips, _U16),
                 min(n.frames_dropped_tx, _U32), min(n.gps_bytes_dropped, _U32),
-                min(self.log.used_bytes, _U32))
+                min(self.log.used_bytes, _U32), min(n.rx_ring_dropped, _U16), min(n.cmd_dropped, _U16))
 
     def send_status(self, *, telemetry: bool) -> None:
         values = self.status_values()
@@ -307,7 +314,12 @@ class BoardFirmware:
 
     # -- GPS -------------------------------------------------------------------------------
     def on_uart2_rx(self) -> None:
-        data = self.hal.uart2.read()
+        uart = self.hal.uart2
+        data = uart.read()
+        if uart.overrun_error():
+            data = (data or b"") + (uart.read() or b"")
+            uart.clear_overrun()
+            self.n.uart2_oerr += 1
         if not data:
             return
         now = self.clock.ticks_us()
@@ -345,9 +357,36 @@ class BoardFirmware:
 
     # -- commands --------------------------------------------------------------------------
     def on_uart1_rx(self) -> None:
-        data = self._uart1.read()
-        if data:
-            self.commands.feed(data)
+        """UART1 RX interrupt (preempts ordinary firmware): FIFO → ring, clear OERR, post."""
+        uart = self._uart1
+        data = uart.read()
+        if uart.overrun_error():
+            data = (data or b"") + (uart.read() or b"")   # the four FIFO characters + UxRSR's
+            uart.clear_overrun()
+            self.n.uart1_oerr += 1
+        if not data:
+            return
+        ring = self.rx_ring
+        room = RX_RING_BYTES - len(ring)
+        if len(data) > room:
+            self.n.rx_ring_dropped += len(data) - room
+            data = data[:room]
+        ring += data
+        if not self._cmd_posted:
+            self._cmd_posted = True
+            self.hal.post(self.process_commands)
+
+    def process_commands(self) -> None:
+        """Decode what the ring holds into the command queue, run what the TX room allows."""
+        ring = self.rx_ring
+        try:
+            while ring:
+                data = bytes(ring)
+                ring.clear()
+                self.commands.feed(data)
+                self.commands.run_queued()
+        finally:
+            self._cmd_posted = False
 
     def _pump_log_read(self) -> None:
         """Send log_data chunks while the flash is idle and UART1 has room (paced, non-blocking)."""

@@ -5,12 +5,21 @@ raises, bounded memory). Every decoded ``command`` frame gets one answer echoing
 ``opcode``; corrupt input and frames that are not commands are counted in ``cmd_rejected``
 (a frame failing its CRC has no trustworthy req_id, so it gets no answer — spec.toml).
 
+Decoded commands wait in a bounded queue (``MAX_QUEUED``; beyond it a command is dropped and
+counted in ``cmd_dropped``) and run in arrival order while UART1's TX buffer has room for their
+answers (``ANSWER_ROOM``), so no answer is ever dropped for lack of room.
+
 Argument lengths are strict: ``args`` must be exactly the opcode's layout (else ``bad_length``
-with ``detail`` = the expected length). Error ``detail`` otherwise carries the limit exceeded.
+with ``detail`` = the expected length). Error ``detail`` otherwise carries a value that would
+be accepted: for rates the highest rate that passes every check (range, bus and link budget).
+
+``reset`` acks, waits for the ack to leave, then runs every command that arrived meanwhile
+(another ``reset`` among them is acked and joins the same reset) before the board reboots.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import TYPE_CHECKING
 
 from protocol_spec.codec import Corruption, Decoder, Frame
@@ -28,6 +37,9 @@ _ID_ACK = MSG_ID["ack"]
 _ID_NACK = MSG_ID["nack"]
 _STREAM_NAME = {v: k for k, v in RATE_STREAM.items()}
 _ALL_STREAMS = sum(STREAM.values())          # every flag of spec flags.streams
+MAX_QUEUED = 32          # decoded commands waiting for TX room
+ANSWER_ROOM = 128        # TX bytes a command's answer may need (ack + hello/status frame)
+_RESET_ROUNDS = 8        # reset: rounds of "run what arrived, let the answers leave"
 
 
 class Nack(Exception):
@@ -48,16 +60,32 @@ class CommandHandler:
         self.answered = 0
         self.req_id = 0
         self.after: list = []   # actions to run after the ack went out (hello, status, reset)
+        self.queue: deque[tuple[int, int, bytes]] = deque()
+        self.resetting = False
 
     def feed(self, data: bytes) -> None:
+        """Decode ``data`` into the command queue (corrupt input and non-commands counted)."""
+        n = self.fw.n
+        queue = self.queue
         for ev in self.decoder.feed(data):
             if isinstance(ev, Frame):
-                if ev.msg_id == _ID_CMD:
-                    self.handle(ev.fields["req_id"], ev.fields["opcode"], bytes(ev.fields["args"]))
+                if ev.msg_id != _ID_CMD:
+                    n.cmd_rejected += 1
+                elif len(queue) >= MAX_QUEUED:
+                    n.cmd_dropped += 1
                 else:
-                    self.fw.n.cmd_rejected += 1
+                    queue.append((ev.fields["req_id"], ev.fields["opcode"], bytes(ev.fields["args"])))
             elif isinstance(ev, Corruption):
-                self.fw.n.cmd_rejected += 1
+                n.cmd_rejected += 1
+
+    def run_queued(self) -> bool:
+        """Run queued commands while UART1 has room for an answer; True when the queue is empty."""
+        queue, uart = self.queue, self.fw.hal.uart1
+        while queue:
+            if uart.tx_free() < ANSWER_ROOM:
+                return False
+            self.handle(*queue.popleft())
+        return True
 
     def handle(self, req_id: int, opcode: int, args: bytes) -> None:
         fw = self.fw
@@ -75,13 +103,17 @@ class CommandHandler:
             payload = RESULT[name].pack(*result) if result else b""
         except Nack as nack:
             fw.n.cmd_rejected += 1
-            self.answered += 1
-            fw.respond(_ID_NACK, (req_id, opcode, nack.code, nack.detail))
+            self._answer(_ID_NACK, (req_id, opcode, nack.code, nack.detail))
             return
-        self.answered += 1
-        fw.respond(_ID_ACK, (req_id, opcode, payload))
+        self._answer(_ID_ACK, (req_id, opcode, payload))
         for action in self.after:
             action()
+
+    def _answer(self, msg_id: int, values: tuple) -> None:
+        if self.fw.respond(msg_id, values):
+            self.answered += 1
+        else:
+            self.fw.n.cmd_dropped += 1
 
     # -- opcodes ---------------------------------------------------------------------------
     def op_hello(self) -> tuple:
@@ -105,14 +137,14 @@ class CommandHandler:
         if name is None:
             raise Nack("out_of_range", max(RATE_STREAM.values()))
         limit = MAX_RATE_HZ[name]
-        if not 1 <= rate_hz <= limit:
-            raise Nack("out_of_range", limit)
         key = {"imu": "imu_hz", "adc": "adc_hz", "status": "status_hz"}[name]
+        if not 1 <= rate_hz <= limit:
+            raise Nack("out_of_range", _max_rate(fw, key, _rates_ok, limit))
         rates = fw.rates(**{key: rate_hz})
         if not budget.bus_ok(rates):
-            raise Nack("bus_budget", _max_rate(fw, key, budget.bus_ok, limit))
+            raise Nack("bus_budget", _max_rate(fw, key, _rates_ok, limit))
         if not budget.link_ok(rates):
-            raise Nack("link_budget", _max_rate(fw, key, budget.link_ok, limit))
+            raise Nack("link_budget", _max_rate(fw, key, _rates_ok, limit))
         from firmware import app as fw_app
         if name == "imu":
             reached = fw.arm_timer(fw_app.TIMER_IMU, rate_hz, fw.imu_cycle)
@@ -196,11 +228,29 @@ class CommandHandler:
         return (self.fw.log.used_bytes, CAPACITY_BYTES)
 
     def op_reset(self) -> tuple:
-        self.after.append(self._reset_after_tx)
+        if not self.resetting:            # a reset that arrives while one is pending joins it
+            self.after.append(self._reset_after_tx)
         return ()
 
     def _reset_after_tx(self) -> None:
-        """A reset clears the UART: wait (≤ 0.5 s) until TX stops draining, i.e. the ack left."""
+        """A reset clears the UART: let the ack leave, run what arrived meanwhile (commands
+        right behind the reset are answered, not lost), let those answers leave, reboot."""
+        fw = self.fw
+        self.resetting = True
+        for _ in range(_RESET_ROUNDS):
+            self._wait_tx_drained()
+            ring = fw.rx_ring
+            if ring:
+                data = bytes(ring)
+                ring.clear()
+                self.feed(data)
+            if not self.queue:
+                break
+            self.run_queued()
+        fw.hal.reset()
+
+    def _wait_tx_drained(self) -> None:
+        """Wait (≤ 0.5 s) until TX stops draining, i.e. what was queued has left."""
         fw = self.fw
         uart, delay = fw.hal.uart1, fw.clock.delay_us
         step_us = max(1000, 30_000_000 // fw.cfg.uart1_baud)     # ≥ 3 byte times
@@ -209,7 +259,10 @@ class CommandHandler:
             delay(step_us)
             if uart.tx_free() == before:
                 break
-        fw.hal.reset()
+
+
+def _rates_ok(r: budget.Rates) -> bool:
+    return budget.bus_ok(r) and budget.link_ok(r)
 
 
 def _max_rate(fw: BoardFirmware, key: str, ok, limit: int) -> int:

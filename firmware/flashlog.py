@@ -41,6 +41,7 @@ class FlashLog:
         self.erase_next = -1          # next sector address to erase, -1 when not erasing
         self.erase_end = 0
         self.busy = False             # a program/erase was started and WIP not yet seen clear
+        self.erase_last_busy = False  # the last sector erase of a log_erase is still running
         self.blank_checked = 0        # sector start addresses known blank up to here (exclusive)
         self.frames_logged = 0
         self.frames_not_logged = 0
@@ -77,7 +78,8 @@ class FlashLog:
 
     @property
     def erasing(self) -> bool:
-        return self.erase_next >= 0
+        """A ``log_erase`` is under way, until its last sector erase has finished (WIP clear)."""
+        return self.erase_next >= 0 or self.erase_last_busy
 
     def start(self) -> None:
         self.logging = True
@@ -116,6 +118,7 @@ class FlashLog:
             if flash.busy():
                 return
             self.busy = False
+            self.erase_last_busy = False
         if self.erase_next >= 0:
             if not flash.start_sector_erase(self.erase_next):
                 self.errors += 1
@@ -125,6 +128,7 @@ class FlashLog:
             self.erase_next += SECTOR_BYTES
             if self.erase_next >= self.erase_end:
                 self.erase_next = -1
+                self.erase_last_busy = True
             return
         if not self.queue:
             return

@@ -10,8 +10,11 @@ Execution model (as on the MCU, without nesting):
 
 * ``Firmware.boot(hal)`` runs once after reset; it may block (``delay_us``, SPI transfers).
 * After boot, firmware code runs only from callbacks: ``Timer`` periods, ``UART.irq`` on
-  received bytes, ``EdgeCapture.irq`` on a captured edge. Callbacks never nest; one that is
-  due while another runs is pended and runs after it returns (equal interrupt priorities).
+  received bytes, ``EdgeCapture.irq`` on a captured edge, ``Hal.post`` requests. Callbacks never
+  nest; one that is due while another runs is pended and runs after it returns (equal interrupt
+  priorities) — except a ``UART.irq(..., priority=2)`` handler, a higher-priority interrupt that
+  runs even while ordinary firmware is inside a blocking operation (dsPIC nested interrupts). It
+  must be short and must not block: it moves bytes into RAM and ``post``s the real work.
 * Blocking operations (SPI transfers at the configured SCLK, ADC conversions, ``delay_us``)
   advance the board clock by the time they take; hardware keeps running meanwhile (UART FIFOs
   fill, timers expire and pend).
@@ -102,11 +105,24 @@ class UART(Protocol):
         ...
 
     def overruns(self) -> int:
-        """How many received bytes were lost to RX overrun (OERR) since init."""
+        """How many received bytes were lost to RX overrun since init (a diagnostic of the
+        implementation; firmware counts OERR events itself, as on the real part)."""
         ...
 
-    def irq(self, handler: Callable[[], None] | None) -> None:
-        """Call ``handler`` (no arguments) when bytes arrive in the RX FIFO."""
+    def overrun_error(self) -> bool:
+        """UxSTA.OERR. Once set (a fifth character completed with the 4-deep FIFO full; that
+        character stays readable after the four), the receiver takes no further character until
+        :meth:`clear_overrun` (dsPIC30F Family Reference Manual DS70066C §19.6.2)."""
+        ...
+
+    def clear_overrun(self) -> None:
+        """Clear OERR: reception resumes; the FIFO is reset (read it first to keep its bytes)."""
+        ...
+
+    def irq(self, handler: Callable[[], None] | None, *, trigger: int = 1,
+            priority: int = 1) -> None:
+        """Call ``handler`` (no arguments) when bytes arrive in the RX FIFO; ``priority`` 2 makes
+        it preempt ordinary firmware (see the module docstring)."""
         ...
 
 
@@ -160,6 +176,11 @@ class Hal(Protocol):
     clock: Clock
 
     def timer(self, index: int) -> Timer: ...
+
+    def post(self, callback: Callable[[], None]) -> None:
+        """Run ``callback`` as an ordinary callback once the running ones have returned (a
+        software-triggered interrupt: on the dsPIC, setting a spare interrupt's IFS flag)."""
+        ...
 
     def reset(self) -> None:
         """Software reset: after the current callback returns the board reboots."""

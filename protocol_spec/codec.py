@@ -440,6 +440,10 @@ class Decoder:
         if version != self._version or entry is None:
             self._unknown(body, n, events)
             return
+        if clen < entry[1] and clen - MIN_CONTENT_BYTES in MESSAGES_BY_ID[msg_id].short_sizes:
+            # a sender from before fields were appended ([versioning]): those decode as 0
+            content = content[:-2] + bytes(entry[1] - clen) + content[-2:]
+            clen = entry[1]
         if clen < entry[1]:
             m = MESSAGES_BY_ID[msg_id]
             c.length_errors += 1

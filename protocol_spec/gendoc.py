@@ -35,6 +35,8 @@ def _field_rows(fields: tuple[FieldDesc, ...], offset0: int = 0) -> list[str]:
             notes = (notes + "; " if notes else "") + f"enum `{f.enum}`"
         if f.flags:
             notes = (notes + "; " if notes else "") + f"flags `{f.flags}`"
+        if f.appended:
+            notes = (notes + "; " if notes else "") + "appended (0 from older senders)"
         size = "rest" if f.is_bytes else str(f.size)
         rows.append(f"| {off} | `{f.name}` | {f.type} ({size}) | {f.unit or ''} | {_num(f.scale)} "
                     f"| {_num(f.offset)} | {notes} |")

@@ -64,6 +64,7 @@ class FieldDesc:
     enum: str | None = None
     flags: str | None = None
     doc: str = ""
+    appended: bool = False      # appended within this protocol version ([versioning])
 
     @property
     def is_bytes(self) -> bool:
@@ -102,7 +103,8 @@ def _field(d: Mapping[str, Any]) -> FieldDesc:
     return FieldDesc(name=str(d["name"]), type=str(d["type"]), unit=d.get("unit"),
                      scale=None if scale is None else float(scale),
                      offset=None if offset is None else float(offset),
-                     enum=d.get("enum"), flags=d.get("flags"), doc=str(d.get("doc", "")))
+                     enum=d.get("enum"), flags=d.get("flags"), doc=str(d.get("doc", "")),
+                     appended=bool(d.get("appended", False)))
 
 
 def _layout(owner: str, fields: tuple[FieldDesc, ...]) -> tuple[tuple[FieldDesc, ...], FieldDesc | None]:
@@ -116,6 +118,10 @@ def _layout(owner: str, fields: tuple[FieldDesc, ...]) -> tuple[tuple[FieldDesc,
         tail, fixed = fields[-1], fields[:-1]
     if any(f.is_bytes for f in fixed):
         raise SpecError(f"{owner}: a bytes field must be the last one")
+    flags = [f.appended for f in fixed]
+    if any(flags) and (tail is not None or flags != sorted(flags)):
+        raise SpecError(f"{owner}: appended fields must come last, after every original field, "
+                        "in a message without a bytes field")
     return fixed, tail
 
 
@@ -141,6 +147,18 @@ class MessageDesc:
     @property
     def fixed_size(self) -> int:
         return self.payload_struct.size
+
+    @property
+    def short_sizes(self) -> tuple[int, ...]:
+        """Shorter payload sizes that still decode: each boundary before an appended field (a
+        sender of the same version from before the field was appended); the missing fields
+        decode as 0."""
+        sizes, n = [], 0
+        for f in self.fixed_fields:
+            if f.appended:
+                sizes.append(n)
+            n += f.size
+        return tuple(sizes)
 
     @property
     def max_bytes(self) -> int:
@@ -303,7 +321,9 @@ def unpack_payload(name_or_id: str | int, payload: bytes) -> dict[str, Any] | No
     """Fields of a payload (extra tail bytes ignored per [versioning]); None if too short."""
     m = message(name_or_id)
     if len(payload) < m.fixed_size:
-        return None
+        if len(payload) not in m.short_sizes:
+            return None
+        payload = bytes(payload) + bytes(m.fixed_size - len(payload))   # appended fields: 0
     out = dict(zip(m.names, m.payload_struct.unpack_from(payload, 0)))
     if m.bytes_field is not None:
         out[m.bytes_field.name] = bytes(payload[m.fixed_size:])

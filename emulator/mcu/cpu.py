@@ -6,6 +6,10 @@
 * ``Cpu.block(dt_ns)`` is a blocking instruction sequence (SPI transfer, ADC conversion,
   ``delay_us``): virtual time advances and the hardware events due meanwhile run (UART bytes
   land in FIFOs, timers expire and pend their callbacks).
+* ``Cpu.preempt(fn, *args)`` is a higher-priority interrupt (the dsPIC's nested interrupts, IPL
+  above the timers'): it runs at once even while ordinary firmware runs — inside that code's
+  blocking operation, the only place where virtual time passes — and must not block itself. One
+  that fires while another preempting callback runs pends like an ordinary one.
 * ``request_reset()`` (software reset) takes effect after the running callback returns.
 """
 
@@ -26,7 +30,7 @@ class Cpu:
     """Firmware execution context on a Scheduler."""
 
     __slots__ = ("sched", "fcy_hz", "busy", "_pending", "_reset_hook", "reset_requested",
-                 "callbacks_run", "max_pending", "generation")
+                 "callbacks_run", "max_pending", "generation", "preempting", "preemptions")
 
     def __init__(self, sched: Scheduler, fcy_hz: int = FCY_HZ) -> None:
         self.sched = sched
@@ -38,6 +42,8 @@ class Cpu:
         self.callbacks_run = 0
         self.max_pending = 0
         self.generation = 0  # bumped at every reset: stale callbacks of an old boot are dropped
+        self.preempting = False  # a higher-priority callback is running (nested)
+        self.preemptions = 0
 
     def set_reset_hook(self, hook: Callable[[], None]) -> None:
         self._reset_hook = hook
@@ -51,6 +57,23 @@ class Cpu:
                 self.max_pending = len(pending)
             return
         self.run_firmware(fn, *args)
+
+    def preempt(self, fn: Callable[..., Any], *args: Any) -> None:
+        """A higher-priority interrupt: nest into running ordinary firmware (at its blocking
+        point), run at once when idle, pend behind another preempting callback."""
+        if not self.busy:
+            self.run_firmware(fn, *args)
+            return
+        if self.preempting:
+            self._pending.append((fn, args))
+            return
+        self.preempting = True
+        self.preemptions += 1
+        try:
+            fn(*args)
+            self.callbacks_run += 1
+        finally:
+            self.preempting = False
 
     def run_firmware(self, fn: Callable[..., Any], *args: Any) -> None:
         """Run ``fn`` as firmware (then everything pended meanwhile), never nested."""

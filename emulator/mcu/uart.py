@@ -6,8 +6,14 @@
   ``start + (k + 1) * frame_bits / baud``. Times are kept in integer picoseconds per byte, so
   nothing is scheduled per byte: FIFO and TX state are computed from arithmetic when the
   firmware or the host end looks.
-* RX: a 4-deep FIFO; a byte arriving while it is full is lost and counted (OERR). The RX
-  interrupt (URXISEL = 00: every character) is one scheduled event at the next arrival.
+* RX: a 4-deep FIFO and the receive shift register UxRSR (dsPIC30F Family Reference Manual
+  DS70066C §19.6.1-19.6.2): when a fifth character completes while the FIFO is full, OERR is
+  set and that character is kept in UxRSR (``read`` returns it after the FIFO's four); while
+  OERR stays set no further character is received (each is lost and counted) until the firmware
+  clears it with ``clear_overrun()``, which also resets the FIFO (what was still unread is lost,
+  counted in ``rx_discarded_by_clear``). The RX interrupt (URXISEL = 00: every character) is one
+  scheduled event at the next arrival; ``irq(..., priority=2)`` makes it a higher-priority
+  interrupt that preempts ordinary firmware (``Cpu.preempt``).
 * TX: a buffer of ``tx_capacity`` bytes (the firmware's ring buffer + the 4-deep hardware FIFO,
   default 2048 B); ``write`` accepts what fits, ``tx_free`` tells how much that is.
 * Host/peer ends: ``send_from_host`` (paced at the peer's baud into RX) and ``drain_tx(up_to_ns)``
@@ -81,6 +87,7 @@ class Uart:
         self.peer_baud = peer_baud      # None: the far end follows our rate (ideal)
         self._handler: Callable[[], None] | None = None
         self._irq_trigger = 1
+        self._irq_priority = 1
         self._power_reset()
 
     # ----------------------------------------------------------------- state
@@ -98,11 +105,14 @@ class Uart:
         self._irq_event: Event | None = None
         self._irq_pending = False
         self._overruns = 0
+        self._oerr = False
+        self._rsr: bytes = b""             # the character held in UxRSR while OERR is set
         self._rx_table: tuple[bytes, bytes] | None = None
         self._tx_table: tuple[bytes, bytes] | None = None
         self.counters = {"rx_bytes": 0, "rx_overruns": 0, "rx_framing_errors": 0,
                          "rx_dropped_disabled": 0, "tx_bytes": 0, "tx_rejected": 0,
-                         "tx_framing_errors": 0, "rx_irqs": 0}
+                         "tx_framing_errors": 0, "rx_irqs": 0,
+                         "rx_discarded_by_clear": 0, "oerr_events": 0}
 
     def reset(self) -> None:
         """MCU reset: the module is disabled, buffers are cleared; bytes in flight are lost.
@@ -118,7 +128,8 @@ class Uart:
         self._power_reset()
         self._tx_delivered = delivered
         self.peer_baud = peer
-        for k in ("rx_overruns", "rx_framing_errors", "tx_framing_errors", "rx_dropped_disabled"):
+        for k in ("rx_overruns", "rx_framing_errors", "tx_framing_errors", "rx_dropped_disabled",
+                  "rx_discarded_by_clear", "oerr_events"):
             self.counters[k] += kept[k]
         self._handler = None
 
@@ -137,6 +148,8 @@ class Uart:
         self._byte_ps = round(self.frame_bits * 16 * (self.brg + 1) * 1e12 / self._cpu.fcy_hz)
         self._fifo.clear()
         self._overruns = 0
+        self._oerr = False
+        self._rsr = b""
         self.enabled = True
         self._update_tables()
         return round(self.baudrate)
@@ -188,6 +201,9 @@ class Uart:
     def read(self, nbytes: int | None = None) -> bytes | None:
         self._sync(self._sched.now_ns)
         fifo = self._fifo
+        if self._rsr:
+            fifo += self._rsr               # OERR: the fifth character, readable after the four
+            self._rsr = b""
         if not fifo:
             return None
         if nbytes is None or nbytes >= len(fifo):
@@ -205,15 +221,44 @@ class Uart:
         return len(self._fifo)
 
     def overruns(self) -> int:
+        """Characters lost to overrun since init (the emulator's count; hardware only has OERR)."""
         self._sync(self._sched.now_ns)
         return self._overruns
 
-    def irq(self, handler: Callable[[], None] | None, *, trigger: int = 1) -> None:
-        """RX interrupt: ``trigger`` = FIFO fill that raises it (1 every char, 3, or 4 full)."""
+    def overrun_error(self) -> bool:
+        """UxSTA.OERR: set by an overrun, stays set (receiver stopped) until ``clear_overrun``."""
+        self._sync(self._sched.now_ns)
+        return self._oerr
+
+    def clear_overrun(self) -> None:
+        """Clear OERR in software: the receiver runs again; the FIFO and UxRSR are reset."""
+        self._sync(self._sched.now_ns)
+        self.counters["rx_discarded_by_clear"] += len(self._fifo) + len(self._rsr)
+        self._fifo.clear()
+        self._rsr = b""
+        self._oerr = False
+        self._arm()
+
+    def irq(self, handler: Callable[[], None] | None, *, trigger: int = 1,
+            priority: int = 1) -> None:
+        """RX interrupt: ``trigger`` = FIFO fill that raises it (1 every char, 3, or 4 full);
+        ``priority`` 1 = the timers' level (pends while firmware runs), 2 = above it (preempts
+        ordinary firmware at its blocking points)."""
         if trigger not in (1, 3, 4):
             raise ValueError("UART irq trigger must be 1, 3 or 4 characters")
+        if priority not in (1, 2):
+            raise ValueError("UART irq priority must be 1 (timers' level) or 2 (above)")
         self._handler = handler
         self._irq_trigger = min(trigger, self.rx_depth)
+        self._irq_priority = priority
+        self._sync(self._sched.now_ns)
+        if handler is not None and not self._irq_pending and (
+                self._oerr or len(self._fifo) >= self._irq_trigger):
+            # characters that arrived before the handler was installed left UxRXIF set: the
+            # interrupt is taken as soon as it is enabled
+            Scheduler.cancel(self._irq_event)
+            self._irq_event = self._sched.call_at(self._sched.now_ns, self._irq_check)
+            return
         self._arm()
 
     # ---------------------------------------------------------- far ends
@@ -312,11 +357,16 @@ class Uart:
                 if not self.enabled:
                     self.counters["rx_dropped_disabled"] += new
                 else:
-                    room = depth - len(fifo)
+                    room = 0 if self._oerr else depth - len(fifo)
                     acc = new if new < room else room
                     if acc > 0:
                         fifo += data[taken:taken + acc]
                     self.counters["rx_bytes"] += new
+                    if new > acc and not self._oerr:       # the fifth character: OERR
+                        self._oerr = True
+                        self.counters["oerr_events"] += 1
+                        self._rsr = data[taken + acc:taken + acc + 1]
+                        acc += 1
                     if new > acc:
                         self._overruns += new - acc
                         self.counters["rx_overruns"] += new - acc
@@ -336,6 +386,8 @@ class Uart:
             return
         if self._irq_event is not None and self._irq_event.fn is not None:
             return
+        if self._oerr:          # receiver stopped: no new character, no new interrupt
+            return
         need = max(1, self._irq_trigger - len(self._fifo))
         t = self._next_arrival_ns(need)
         if t is not None:
@@ -344,10 +396,13 @@ class Uart:
     def _irq_check(self) -> None:
         self._irq_event = None
         self._sync(self._sched.now_ns)
-        if self._handler is not None and len(self._fifo) >= self._irq_trigger:
+        if self._handler is not None and (len(self._fifo) >= self._irq_trigger or self._oerr):
             self._irq_pending = True
             self.counters["rx_irqs"] += 1
-            self._cpu.interrupt(self._irq_run)
+            if self._irq_priority > 1:
+                self._cpu.preempt(self._irq_run)
+            else:
+                self._cpu.interrupt(self._irq_run)
         else:
             self._arm()
 

@@ -54,14 +54,61 @@ def test_tx_buffer_full_accepts_what_fits():
     assert u.tx_free() == 0 and u.counters["tx_rejected"] == 4
 
 
-def test_rx_fifo_four_deep_overrun_counts_lost_bytes():
+def test_rx_fifo_four_deep_overrun_keeps_the_fifth_in_rsr_and_counts_lost_bytes():
+    """DS70066C §19.6.2: four in the FIFO, the fifth kept in UxRSR with OERR set, the rest lost."""
     cpu, u = _uart()
     u.init(115200)
     end = u.send_from_host(b"abcdefghij")
     assert abs(end - 10 * 10 * 1e9 / 115200) < 2
     cpu.sched.run_until(end)
-    assert u.any() == 4 and u.overruns() == 6
-    assert u.read() == b"abcd" and u.read() is None
+    assert u.any() == 4 and u.overruns() == 5 and u.overrun_error()
+    assert u.read() == b"abcde" and u.read() is None
+
+
+def test_oerr_stops_the_receiver_until_the_firmware_clears_it():
+    """Fails on a model where room in the FIFO lets reception resume by itself."""
+    cpu, u = _uart()
+    u.init(115200)
+    byte_ns = 10 * 1e9 / 115200
+    end = u.send_from_host(b"abcdef")
+    cpu.sched.run_until(end)
+    assert u.read() == b"abcde" and u.overrun_error()
+    end = u.send_from_host(b"later")                 # OERR still set: nothing is received
+    cpu.sched.run_until(end)
+    assert u.read() is None and u.overrun_error() and u.overruns() == 1 + 5
+    u.clear_overrun()
+    assert not u.overrun_error()
+    end = u.send_from_host(b"again")
+    cpu.sched.run_until(end + int(byte_ns))
+    assert u.read() == b"again" and u.overruns() == 6
+
+
+def test_clearing_oerr_resets_the_fifo():
+    cpu, u = _uart()
+    u.init(115200)
+    cpu.sched.run_until(u.send_from_host(b"abcdefgh"))
+    u.clear_overrun()                                 # without reading first: the five are gone
+    assert u.read() is None and u.counters["rx_discarded_by_clear"] == 5
+    assert u.counters["oerr_events"] == 1
+
+
+def test_high_priority_rx_irq_preempts_a_blocking_callback():
+    """A priority-2 RX handler runs inside ordinary firmware's blocking wait; priority 1 pends."""
+    for priority, lost in ((2, 0), (1, 20 - 5)):
+        cpu, u = _uart()
+        u.init(115200)
+        got = bytearray()
+
+        def isr():
+            got.extend(u.read() or b"")
+            if u.overrun_error():
+                u.clear_overrun()
+        u.irq(isr, priority=priority)
+        u.send_from_host(bytes(range(1, 21)))
+        cpu.run_firmware(cpu.block, 5_000_000)       # 5 ms of SPI/delay work
+        cpu.sched.run_until(10_000_000)
+        assert u.overruns() == lost
+        assert len(got) == 20 - lost
 
 
 def test_rx_arrival_times_arithmetic():

@@ -135,7 +135,13 @@ class Uart:
     def overruns(self) -> int:
         return self.lost
 
-    def irq(self, handler) -> None:
+    def overrun_error(self) -> bool:
+        return False
+
+    def clear_overrun(self) -> None:
+        pass
+
+    def irq(self, handler, *, trigger=1, priority=1) -> None:
         self.handler = handler
 
 
@@ -202,6 +208,7 @@ class FakeBoard:
         self.cause = 0
         self.reset_requested = False
         self.boot = None
+        self.posted: list = []
 
     # decoder: Y = address when cs2 low
     def _decoded(self):
@@ -236,6 +243,9 @@ class FakeBoard:
     def timer(self, index: int) -> Timer:
         return self.timers.setdefault(index, Timer(self))
 
+    def post(self, callback) -> None:
+        self.posted.append(callback)
+
     def reset(self) -> None:
         self.reset_requested = True
 
@@ -254,7 +264,12 @@ class FakeBoard:
             self.uart1.handler()
         self._after_callback()
 
+    def _run_posted(self) -> None:
+        while self.posted and not self.reset_requested:
+            self.posted.pop(0)()
+
     def _after_callback(self) -> None:
+        self._run_posted()
         if self.reset_requested:
             self.reset_requested = False
             self.cause = 1

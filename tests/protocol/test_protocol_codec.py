@@ -168,6 +168,24 @@ def test_shorter_payload_is_bad_length():
     assert ev.reason == "bad_length" and dec.counters.length_errors == 1
 
 
+def test_payload_ending_before_appended_fields_decodes_them_as_zero():
+    """A sender from before status gained its appended counters (38-byte payload) still decodes;
+    one byte short of that boundary does not."""
+    from protocol_spec.messages import MESSAGES_BY_NAME, pack_payload
+    m = MESSAGES_BY_NAME["status"]
+    values = {f.name: 1 for f in m.fields}
+    old = pack_payload("status", values)[:38]
+    dec = Decoder(track_seq=False)
+    (ev,) = dec.feed(frame_from_content(_content(m.id, old)))
+    assert isinstance(ev, Frame) and ev.fields["log_bytes"] == 1
+    assert ev.fields["rx_ring_dropped"] == 0 and ev.fields["cmd_dropped"] == 0
+    (bad,) = dec.feed(frame_from_content(_content(m.id, old[:37])))
+    assert bad.reason == "bad_length"
+    fast = Decoder(track_seq=False, tuples_for={m.id})
+    (tup,) = fast.feed(frame_from_content(_content(m.id, old)))
+    assert tup[-2:] == (0, 0) and tup[4] == 1
+
+
 def test_bad_crc_and_tiny_content():
     wire = bytearray(encode_frame("gps_pps", {"pulse_count": 1}, seq=0, t_us=0))
     assert wire[-3] == 0xCC            # the CRC's low byte (see vectors.json hand_verified)

@@ -16,7 +16,8 @@ from protocol_spec.messages import (
 
 def test_layouts():
     assert MESSAGES_BY_NAME["imu_raw"].fixed_size == 18
-    assert MESSAGES_BY_NAME["status"].fixed_size == 38
+    assert MESSAGES_BY_NAME["status"].fixed_size == 38 + 4      # + two appended u16 counters
+    assert MESSAGES_BY_NAME["status"].short_sizes == (38, 40)
     assert MESSAGES_BY_NAME["gps_bytes"].max_bytes == MAX_PAYLOAD_BYTES
     assert MESSAGES_BY_ID[0x40].name == "command"
     for m in MESSAGES_BY_ID.values():
