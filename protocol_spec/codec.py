@@ -211,12 +211,13 @@ def encode_frame(name_or_id: str | int, fields: Mapping[str, Any], *, seq: int, 
     m = MESSAGES_BY_NAME.get(name_or_id) if isinstance(name_or_id, str) else MESSAGES_BY_ID.get(name_or_id)
     if m is None:
         raise ValueError(f"unknown message {name_or_id!r}")
-    missing = [f.name for f in m.fields if f.name not in fields]
+    missing = [f.name for f in m.fields if f.name not in fields and not f.appended]
     extra = set(fields) - {f.name for f in m.fields}
     if missing or extra:
         raise ValueError(f"message {m.name}: missing {missing or '-'}, unknown {sorted(extra) or '-'}")
     try:
-        content = _content(m, seq & 0xFFFF, int(t_us), tuple(fields[f.name] for f in m.fields), version)
+        content = _content(m, seq & 0xFFFF, int(t_us), tuple(fields.get(f.name, 0) for f in m.fields),
+                           version)
     except (struct.error, TypeError, OverflowError) as exc:
         raise ValueError(f"message {m.name}: {exc}") from None
     return frame_from_content(content)

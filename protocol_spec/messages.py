@@ -285,13 +285,13 @@ def opcode(name_or_code: str | int) -> OpcodeDesc:
 
 
 def _values(owner: str, fields: tuple[FieldDesc, ...], given: Mapping[str, Any]) -> list[Any]:
-    missing = [f.name for f in fields if f.name not in given]
+    missing = [f.name for f in fields if f.name not in given and not f.appended]
     if missing:
         raise ValueError(f"{owner}: missing field(s) {', '.join(missing)}")
     extra = set(given) - {f.name for f in fields}
     if extra:
         raise ValueError(f"{owner}: unknown field(s) {', '.join(sorted(extra))}")
-    return [given[f.name] for f in fields]
+    return [given.get(f.name, 0) for f in fields]      # appended fields default to 0
 
 
 def _pack(owner: str, st: struct.Struct, fields: tuple[FieldDesc, ...], given: Mapping[str, Any]) -> bytes:
