@@ -1,0 +1,104 @@
+"""End to end on a real LocalCluster with real rehearsals (short durations; marked slow):
+failed runs are rows, an interrupt stops everything at once."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+DURATION_S = 20
+CAMPAIGN = (f'name = "accept"\nscenarios = ["drive"]\ngrades = ["thesis"]\n'
+            f'gps_presets = ["thesis"]\nruns = 4\nduration_s = {DURATION_S}\n')
+
+
+def _campaign(tmp_path: Path, out: str, *opts: str, text: str = CAMPAIGN) -> tuple[int, str]:
+    f = tmp_path / "c.toml"
+    f.write_text(text)
+    p = subprocess.run([sys.executable, "-m", "insboard.cli", "campaign", str(f), "--out",
+                        str(tmp_path / out), "--no-progress", *opts],
+                       capture_output=True, text=True, timeout=900)
+    return p.returncode, p.stdout + p.stderr
+
+
+def _rows(path: Path) -> dict[str, dict[str, str]]:
+    return {r["seed"]: r for r in csv.DictReader(path.open())}
+
+
+def _dask_cli() -> list[str]:
+    exe = Path(sys.executable).parent / "dask"
+    return [str(exe)] if exe.exists() else [shutil.which("dask") or "dask"]
+
+
+def _start(cmd: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(cmd, stdout=log.open("wb"), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def _stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGTERM)
+        try:
+            p.wait(15)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(5)
+
+
+def test_failed_runs_are_rows_not_a_lost_campaign(tmp_path):
+    text = CAMPAIGN.replace("runs = 4", "seeds = [5, 6]")
+    rc, log = _campaign(tmp_path, "o", "--workers", "2", "--timeout", "1", text=text)
+    assert rc == 1, log
+    rows = _rows(tmp_path / "o" / "runs.csv")
+    assert sorted(rows) == ["5", "6"]
+    for r in rows.values():
+        assert r["status"] == "failed" and r["error"].startswith("timeout after 1 s"), r["error"]
+        assert r["command"].startswith("insboard rehearse")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["n_failed"] == 2 and summary["cells"][0]["n"] == 0
+    assert "Failed runs" in (tmp_path / "o" / "report.md").read_text()
+    # the rehearsals (and the emulators they started) were stopped, not orphaned
+    left = subprocess.run(["pgrep", "-f", str(tmp_path / "o" / "runs")], capture_output=True,
+                          text=True).stdout.split()
+    assert left == []
+
+
+def test_interrupt_stops_at_once_and_leaves_no_rehearsal_behind(tmp_path):
+    """Ctrl-C (SIGTERM takes the same path: it is turned into KeyboardInterrupt)."""
+    f = tmp_path / "c.toml"
+    f.write_text(CAMPAIGN.replace(f"duration_s = {DURATION_S}", "duration_s = 300"))
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-m", "insboard.cli", "campaign", str(f), "--out",
+                          str(out), "--workers", "2", "--no-progress"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t_end = time.monotonic() + 300
+    while time.monotonic() < t_end and len(list(out.glob("runs/*/emulator.log"))) < 2:
+        time.sleep(0.2)
+    assert len(list(out.glob("runs/*/emulator.log"))) == 2, p.stderr.read() if p.poll() else ""
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(30)
+    took = time.monotonic() - t0
+    err = p.stderr.read()
+    assert rc == 130 and "interrupted" in err, err
+    assert took < 5.0, took
+    assert (out / "runs.csv").exists() and (out / "summary.json").exists()
+    left: list[str] = []
+    for _ in range(60):   # the rehearsals and their emulators stop on their own, promptly
+        left = subprocess.run(["pgrep", "-f", str(out / "runs")], capture_output=True,
+                              text=True).stdout.split()
+        if not left:
+            break
+        time.sleep(0.5)
+    assert left == []
