@@ -131,7 +131,7 @@ def run_campaign(c: Campaign, o: CampaignOptions) -> dict[str, Any]:
         bar.advance(outputs.failed)
 
     try:
-        with eng.sigterm_as_interrupt(), _Progress(len(all_runs), o.progress) as bar:
+        with _Progress(len(all_runs), o.progress) as bar:
             eng.execute(engine, all_runs, o.out / "runs", timeout_s=timeout,
                         retries=o.retries, prune=o.prune, on_row=on_row)
     except KeyboardInterrupt:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -79,8 +80,12 @@ def run(args: argparse.Namespace) -> int:
         for r in all_runs:
             print(f"{r.run_id}\t{standalone_command(r, (out / 'runs' / r.run_id).resolve())}")
         return 0
-    if out.exists() and not out.is_dir():
-        print(f"insboard campaign: error: --out {out} exists and is not a folder", file=sys.stderr)
+    from insboard.paths import PathError, check_output_dir
+
+    try:
+        check_output_dir(out, "--out")
+    except PathError as exc:
+        print(f"insboard campaign: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     from insboard.campaign.engine import EngineError
     from insboard.campaign.run import CampaignOptions, run_campaign
@@ -92,14 +97,17 @@ def run(args: argparse.Namespace) -> int:
           f"→ {out}/", file=sys.stderr)
     try:
         doc = run_campaign(c, opts)
-    except KeyboardInterrupt:
-        # exit now (the brief: within 2 s); a graceful LocalCluster shutdown would wait for the
+    except KeyboardInterrupt as exc:
+        # exit now (stop within 2 s); a graceful LocalCluster shutdown would wait for the
         # running rehearsals, which stop on their own (see insboard/campaign/run.py)
-        print(f"insboard campaign: interrupted; wrote {out}/runs.csv and summary.json for the "
-              "runs that finished", file=sys.stderr)
+        from insboard.cli import Terminated
+
+        how = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        print(f"insboard campaign: {how}; wrote {out}/runs.csv and summary.json for the runs "
+              "that finished", file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()
-        os._exit(130)
+        os._exit(128 + signal.SIGTERM if isinstance(exc, Terminated) else 130)
     except EngineError as exc:
         print(f"insboard campaign: error: {_one_line(exc)}", file=sys.stderr)
         return 2
