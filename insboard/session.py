@@ -12,8 +12,7 @@ pending buffer is full (``wait_writable``), so a pty/TCP client loses nothing.
 from __future__ import annotations
 
 import time
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,10 +25,6 @@ STEP_NS = 5_000_000                 # max speed: 5 ms slices (link latency bound
 REALTIME_STEP_NS = 2_000_000        # paced runs: 2 ms slices (pacing granularity)
 STALL_PENDING_BYTES = 16_384        # max mode: wait for the client above this much pending
 TRUTH_PERIOD_NS = NS_PER_S          # truth rows are written in batches of 1 s of virtual time
-FAULT_KINDS = {"gps_outage": ("duration_s",), "spi_overclock": ("duration_s", "factor"),
-               "link_drop": ("duration_s",), "rail_droop": ("duration_s", "volts", "rail")}
-APPLIED_FAULTS = {"link_drop", "rail_droop", "gps_outage", "spi_overclock"}
-RAILS = ("v5", "v3v3", "v9")
 
 
 class SessionError(ValueError):
@@ -53,13 +48,6 @@ class SessionConfig:
     flash: str | None = None
 
 
-@dataclass
-class Fault:
-    at_s: float
-    kind: str
-    params: dict[str, Any] = field(default_factory=dict)
-
-
 def parse_speed(text: str) -> float | None:
     """None for max, 1.0 for realtime, else a factor (``emulator.runner.parse_speed``'s range)."""
     from emulator.runner import parse_speed as runner_speed
@@ -69,42 +57,13 @@ def parse_speed(text: str) -> float | None:
         raise SessionError(f"bad --speed: {exc}") from None
 
 
-def load_faults(path: str) -> list[Fault]:
-    """Parse a fault file: ``[[fault]]`` tables (or a top-level ``faults = [...]``) with ``at_s``,
-    ``kind`` and the kind's parameters; a clear one-line error naming the entry otherwise."""
+def load_faults(path: str, end_s: float | None = None) -> list[Any]:
+    """The fault file's faults (emulator.faults), errors as :class:`SessionError`."""
+    from emulator.faults import FaultFileError, load_faults as load
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise SessionError(f"cannot read fault file {path}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SessionError(f"fault file {path}: {exc}") from None
-    entries = data.get("fault", data.get("faults", []))
-    if not isinstance(entries, list):
-        raise SessionError(f"fault file {path}: expected [[fault]] entries")
-    out = []
-    for i, e in enumerate(entries):
-        where = f"fault file {path}, entry {i + 1}"
-        if not isinstance(e, dict):
-            raise SessionError(f"{where}: not a table")
-        kind = e.get("kind")
-        if kind not in FAULT_KINDS:
-            raise SessionError(f"{where}: kind {kind!r} unknown (one of {', '.join(sorted(FAULT_KINDS))})")
-        at = e.get("at_s")
-        if not isinstance(at, (int, float)) or at < 0:
-            raise SessionError(f"{where}: at_s must be a number >= 0")
-        params = {k: v for k, v in e.items() if k not in ("kind", "at_s")}
-        unknown = set(params) - set(FAULT_KINDS[kind])
-        if unknown:
-            raise SessionError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} for {kind}")
-        for k, v in params.items():
-            if k == "rail":
-                if v not in RAILS:
-                    raise SessionError(f"{where}: rail must be one of {', '.join(RAILS)}")
-                continue
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
-                raise SessionError(f"{where}: {k} must be a number >= 0")
-        out.append(Fault(float(at), kind, params))
-    return sorted(out, key=lambda f: f.at_s)
+        return load(path, end_s)
+    except FaultFileError as exc:
+        raise SessionError(str(exc)) from None
 
 
 def _build_sensors(trajectory: Any, grade: str, seed: int) -> Any:
@@ -145,18 +104,22 @@ class Session:
             self.trajectory = load_trajectory(cfg.scenario)
         except (ValueError, OSError) as exc:
             raise SessionError(f"scenario {cfg.scenario!r}: {exc}") from None
-        self.sensors = _build_sensors(self.trajectory, cfg.grade, cfg.seed)
+        end = float(self.trajectory.duration_s)
+        from emulator.faults import FaultFileError, FaultSchedule, check_schedule
+        try:
+            check_schedule(self.faults, end, f"fault file {cfg.faults}")
+        except FaultFileError as exc:
+            raise SessionError(str(exc)) from None
+        self.fault_schedule = FaultSchedule(self.faults, cfg.seed)
+        self.sensors = self.fault_schedule.wrap_sensors(_build_sensors(self.trajectory, cfg.grade, cfg.seed))
         self.gps = None
         if cfg.gps_preset != "none":          # "none": no receiver on UART2 (board-only runs)
             from emulator.gps.receiver import GpsReceiverModel
             try:
-                outages = [(f.at_s, f.at_s + float(f.params.get("duration_s", 30.0)))
-                           for f in self.faults if f.kind == "gps_outage"]
-                self.gps = _RecordingGps(GpsReceiverModel(self.trajectory, cfg.gps_preset, cfg.seed),
-                                         outages, keep=bool(cfg.truth))
+                receiver = GpsReceiverModel(self.trajectory, cfg.gps_preset, cfg.seed)
             except (ValueError, OSError) as exc:
                 raise SessionError(f"gps preset {cfg.gps_preset!r}: {exc}") from None
-        end = float(self.trajectory.duration_s)
+            self.gps = _RecordingGps(self.fault_schedule.wrap_gps(receiver), keep=bool(cfg.truth))
         self.duration_s = min(cfg.duration_s, end) if cfg.duration_s else end
         try:
             # no Transaction objects unless a trace is written (--vcd): the bus only counts
@@ -166,6 +129,7 @@ class Session:
         except Exception as exc:  # noqa: BLE001 - e.g. a --flash file that is not a flash image
             raise SessionError(f"cannot build the board ({'--flash ' + cfg.flash + ': ' if cfg.flash else ''}"
                                f"{type(exc).__name__}: {exc})") from None
+        self.fault_schedule.attach(self.board)
         # the firmware is built for the GPS module fitted: its UART2 runs at the module's baud rate
         gps_baud = int(getattr(self.gps, "baudrate", 0) or FirmwareConfig().gps_baud)
         self.firmware = FirmwareImage(FirmwareConfig(gps_baud=gps_baud))
@@ -223,34 +187,17 @@ class Session:
         board.power_on(self.firmware)
         end_ns = int(self.duration_s * NS_PER_S)
         wall0 = time.perf_counter()
-        state = {"next_progress": 0.0, "link_down_until": -1, "next_truth_ns": 0}
-        faults = list(self.faults)
-        restores: list[tuple[int, str, float]] = []   # (t_ns, rail, volts) to give back
+        state = {"next_progress": 0.0, "next_truth_ns": 0}
+        faults = self.fault_schedule
         max_speed = self.factor is None
         uart1, gps_out = board.uart1, board.uart_gps_out
 
         def service(t: int) -> bool:
-            """After each slice: faults, UART bytes to/from the links, truth rows, the stall."""
-            while faults and faults[0].at_s * NS_PER_S <= t:
-                f = faults.pop(0)
-                if f.kind == "link_drop":
-                    state["link_down_until"] = t + int(f.params.get("duration_s", 1.0) * NS_PER_S)
-                elif f.kind == "spi_overclock":
-                    self._overclock(float(f.params.get("factor", 8.0)))
-                    restores.append((t + int(f.params.get("duration_s", 1.0) * NS_PER_S), "spi2", 0.0))
-                elif f.kind == "rail_droop":
-                    rail, volts = str(f.params.get("rail", "v5")), float(f.params.get("volts", 0.25))
-                    board.rails.static_v[rail] -= volts
-                    restores.append((t + int(f.params.get("duration_s", 1.0) * NS_PER_S), rail, volts))
-            if restores:
-                for r in [r for r in restores if r[0] <= t]:
-                    if r[1] == "spi2":
-                        self._overclock(None)
-                    else:
-                        board.rails.static_v[r[1]] += r[2]
-                    restores.remove(r)
+            """After each slice: UART bytes to/from the links, truth rows, the stall."""
             data = uart1.drain_tx(t)
-            if data and t >= state["link_down_until"]:
+            if data and faults:
+                data = faults.link_filter(data, t)
+            if data:
                 link.write(data)
                 self.bytes_out += len(data)
             if gps_link is not None:
@@ -287,7 +234,6 @@ class Session:
         self.t_ns = t
         if self.truth is not None:
             self._write_truth(t)
-        link_down_until = state["link_down_until"]
         # let the last bytes leave the UART, then drain the link
         done_ns = board.uart1.next_tx_done_ns()
         tail = board.uart1.drain_tx(max(t, done_ns or t))
@@ -296,7 +242,9 @@ class Session:
             g = board.uart_gps_out.drain_tx(max(t, g_done or t))
             if g:
                 gps_link.write(g)
-        if tail and t >= link_down_until:
+        if tail and faults:
+            tail = faults.link_filter(tail, t)
+        if tail:
             link.write(tail)
             self.bytes_out += len(tail)
         deadline = time.perf_counter() + (0.0 if self.stopped else 5.0)   # Ctrl-C: no lingering
@@ -311,25 +259,16 @@ class Session:
             for ep in self.gps.take_until(t_ns / NS_PER_S):
                 self.truth.write_epoch(ep)
 
-    def _overclock(self, factor: float | None) -> None:
-        """spi_overclock fault: SPI2 runs ``factor`` × the SCLK the firmware asks for (a wrong
-        prescaler), until called with None. Takes effect at the firmware's next configure()."""
-        master = self.board.spi2_master
-        if factor is None:
-            master.__dict__.pop("configure", None)
-            return
-        original = type(master).configure.__get__(master)
-
-        def configure(*, baudrate: int = 1_000_000, **kw: Any) -> int:
-            return original(baudrate=int(baudrate * factor), **kw)
-
-        master.configure = configure
-
     def close(self, drain: bool = True) -> None:
         """Write truth/VCD/flash files and close the links (``drain=False``: do not wait for a
         pty client to read what is queued, e.g. after Ctrl-C)."""
         if self.truth is not None:
             self.truth.close()
+        if self.faults:
+            self.fault_records = self.fault_schedule.records(self.t_ns)
+            if self.cfg.truth:
+                from emulator.faults import fault_log_path
+                self.fault_schedule.write_log(fault_log_path(self.cfg.truth), self.t_ns)
         if self.cfg.vcd:
             self.board.write_vcd(self.cfg.vcd)
         if self.cfg.flash:
@@ -356,31 +295,24 @@ class Session:
             "bytes_in": self.bytes_in,
             "link": self.link.counters.as_dict(),
             "lateness_p99_ms": round(lat[int(0.99 * (len(lat) - 1))] * 1e3, 3) if lat else 0.0,
+            "faults_applied": sum(r["applied"] for r in getattr(self, "fault_records", [])),
+            "faults_not_applied": sum(not r["applied"] for r in getattr(self, "fault_records", [])),
         }
 
 
 class _RecordingGps:
-    """The receiver as the board sees it, keeping the epochs handed out for the truth GPS file.
+    """The receiver as the board sees it, keeping the epochs handed out for the truth GPS file
+    (a ``gps_outage`` fault's silent epochs never reach it: emulator.faults.gps_faults)."""
 
-    ``outages`` (from ``gps_outage`` faults, [start, end) in s): the receiver is silent — no
-    PPS, no bytes (an antenna/receiver failure, unlike a sky outage of the scenario, where the
-    receiver keeps reporting "no fix"); epochs inside a window are skipped."""
-
-    def __init__(self, inner: Any, outages: list[tuple[float, float]] | None = None,
-                 keep: bool = True) -> None:
+    def __init__(self, inner: Any, keep: bool = True) -> None:
         self.inner = inner
         self.keep = keep              # False: no truth file, so nothing takes the epochs
         self.baudrate = inner.baudrate
         self.rate_hz = inner.rate_hz
-        self.outages = outages or []
-        self._skip = 0
         self._epochs: list[Any] = []
 
     def epoch(self, index: int) -> Any:
-        ep = self.inner.epoch(index + self._skip)
-        while any(a <= ep.t_s < b for a, b in self.outages):
-            self._skip += 1
-            ep = self.inner.epoch(index + self._skip)
+        ep = self.inner.epoch(index)
         if self.keep:
             self._epochs.append(ep)
         return ep

@@ -6,6 +6,7 @@ regulator: (9 ± 0.45) V (±5 %) + w(t)·60 µV. The static error is drawn unifo
 tolerance at every power-up (``power_cycle``; the n-th power-up of a seed is repeatable); the
 noise is a fresh N(0, σ²) sample per reading, except that readings of one rail at the same
 ``t_s`` return the same value (the gyros and the ADC see one voltage at one instant).
+``droop_v`` (the ``rail_droop`` fault hook): volts each rail sags below its static value.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class Rails:
         self._last: dict[str, tuple[float, float]] = {}
         self.power_ups = 0
         self.static_v: dict[str, float] = {}
+        self.droop_v: dict[str, float] = dict.fromkeys(_ORDER, 0.0)
         self.power_cycle()
 
     def power_cycle(self) -> None:
@@ -48,7 +50,7 @@ class Rails:
         last = self._last.get(name)
         if last is not None and last[0] == t_s:
             return last[1]
-        value = self.static_v[name]
+        value = self.static_v[name] - self.droop_v[name]
         if self.noise:
             if self._next >= len(self._noise_block):
                 self._noise_block = self._noise_rng.standard_normal((_BLOCK, 3))

@@ -21,6 +21,8 @@ configuration (SCLK, CPOL/CPHA) a small plan is cached. Faults, all deterministi
                   (MISO shifted right by one bit).
 * ``partial_word`` an odd byte count to a 16-bit part: the trailing byte is not a whole word, the
                   part never sees it and it reads 0xFF.
+* ``dead``        the ``spi_dead`` fault hook (``SlotRuntime.dead``): the part's MISO driver is
+                  off, the line floats high and every byte reads 0xFF (the part still hears MOSI).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from emulator.bus.trace import Transaction, TraceRecorder
 from emulator.netlist import SlotSpec
 
 COUNTER_KEYS = ("transactions", "transfers", "bytes", "empty", "misread", "overvoltage", "mode",
-                "overclock", "timing", "partial_word", "glitches")
+                "overclock", "timing", "partial_word", "glitches", "dead")
 
 
 @dataclass(slots=True)
@@ -64,7 +66,7 @@ class SlotRuntime:
     """A slave on the bus plus what its netlist line implies (precomputed)."""
 
     __slots__ = ("spec", "slave", "fwd", "ret", "sck_delay_ns", "t_dout_ns", "plans",
-                 "word_bytes", "has_supply", "fwd_ok", "name")
+                 "word_bytes", "has_supply", "fwd_ok", "name", "dead")
 
     def __init__(self, spec: SlotSpec, slave: object, *, via_decoder: bool) -> None:
         self.spec = spec
@@ -82,6 +84,7 @@ class SlotRuntime:
         self.plans: dict[tuple, tuple] = {}
         self.word_bytes = max(1, int(getattr(slave, "word_bits", 8)) // 8)
         self.has_supply = hasattr(slave, "supply_v")
+        self.dead = False               # spi_dead fault hook: MISO undriven
         del via_decoder
 
     def plan(self, cfg: MasterConfig) -> tuple:
@@ -206,6 +209,12 @@ class SpiBus:
                 for f in faults:
                     c[f] += 1
                     ps[f] = ps.get(f, 0) + 1
+            if rt.dead:                 # spi_dead: nothing drives MISO, the pull-up reads 1s
+                miso = b"\xff" * n
+                faults = ("dead",)
+                c["dead"] += 1
+                ps = self.per_slave[rt.spec.name]
+                ps["dead"] = ps.get("dead", 0) + 1
             txn = self._txn
             if txn is not None:
                 txn.cpol = cfg.cpol

@@ -16,6 +16,11 @@ Per epoch (time ``t_s = first_epoch_s + index / rate_hz``, a whole UTC second at
 
 Every random draw comes from ``emulator.seeding.rng(seed, "gps/...")`` and each epoch takes
 a fixed number of draws, so the same seed gives the same bytes.
+
+Fault hook (emulator/faults): ``fault_hook(t_s) -> (offset_ned_m | None, max_satellites | None,
+cno_drop_db)`` moves the receiver's solution error (a glitch or spoofing ramp), limits the
+satellites it tracks (jamming: the strongest ``max_satellites`` stay; fewer than 4, no fix) and
+lowers the reported C/N0.
 """
 
 from __future__ import annotations
@@ -112,6 +117,7 @@ class GpsReceiverModel:
         self._guess_e_m: np.ndarray | None = None
         self._guess_bias_m = 0.0
         self._warned = False
+        self.fault_hook = None
         uere = math.hypot(m.pseudorange_sigma_m,
                           m.atmosphere_model_error * (m.tropo_zenith_m + m.iono_zenith_m))
         self._uere_m = uere
@@ -174,6 +180,11 @@ class GpsReceiverModel:
         gps_ms = self._gps0_ms + offset_ms
         week, tow_ms = divmod(gps_ms, SECONDS_PER_WEEK * 1000)
         pos_err_ned, vel_err_ned, noise = self._step_processes(index)
+        max_sv, cno_drop_db = None, 0.0
+        if self.fault_hook is not None:
+            offset_ned, max_sv, cno_drop_db = self.fault_hook(t_s)
+            if offset_ned is not None:
+                pos_err_ned = pos_err_ned + offset_ned
         truth = self.trajectory.truth_at(t_s)
         pps = (utc.microsecond == 0)
 
@@ -201,6 +212,10 @@ class GpsReceiverModel:
             el, az = elevation_azimuth_deg(geo.los_e, enu_matrix(truth.lat_deg, truth.lon_deg))
             in_view = el >= p.constellation.elevation_mask_deg
         tracked = in_view & acquired
+        if max_sv is not None and int(tracked.sum()) > max_sv:     # jammed: the strongest stay
+            strongest = np.argsort(-np.where(tracked, el, -1e9), kind="stable")[:max_sv]
+            tracked = np.zeros_like(tracked)
+            tracked[strongest] = True
         new_lock = tracked & ~self._locked
         if new_lock.any():
             self._ambiguity[new_lock] = self._events.integers(-2**20, 2**20, int(new_lock.sum()))
@@ -215,7 +230,7 @@ class GpsReceiverModel:
         cno = None
         if geo is not None:
             cno = np.rint(30.0 + 17.0 * np.sin(np.radians(np.maximum(el, 0.0)))
-                          + noise[2 * _MAX_PRN:2 * _MAX_PRN + n_all]).astype(int)
+                          + noise[2 * _MAX_PRN:2 * _MAX_PRN + n_all] - cno_drop_db).astype(int)
         if idx.size:
             mat_ne = ned_matrix(truth.lat_deg, truth.lon_deg)
             dp_e = mat_ne.T @ pos_err_ned

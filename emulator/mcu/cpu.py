@@ -30,7 +30,8 @@ class Cpu:
     """Firmware execution context on a Scheduler."""
 
     __slots__ = ("sched", "fcy_hz", "busy", "_pending", "_reset_hook", "reset_requested",
-                 "callbacks_run", "max_pending", "generation", "preempting", "preemptions")
+                 "callbacks_run", "max_pending", "generation", "preempting", "preemptions",
+                 "tick_hz", "clock_scale", "_skew")
 
     def __init__(self, sched: Scheduler, fcy_hz: int = FCY_HZ) -> None:
         self.sched = sched
@@ -44,6 +45,27 @@ class Cpu:
         self.generation = 0  # bumped at every reset: stale callbacks of an old boot are dropped
         self.preempting = False  # a higher-priority callback is running (nested)
         self.preemptions = 0
+        # the crystal (clock_drift fault hook): the oscillator runs at clock_scale x nominal;
+        # timers tick at tick_hz, the board clock counts local_ns(t)
+        self.tick_hz: float = self.fcy_hz
+        self.clock_scale = 1.0
+        self._skew: list[tuple[int, int, float]] = []   # (from t_ns, local ns then, scale)
+
+    def local_ns(self, t_ns: int) -> int:
+        """Virtual time ``t_ns`` as the board's crystal counts it (ns since the same origin)."""
+        if not self._skew:
+            return t_ns
+        for t0, base, scale in reversed(self._skew):
+            if t_ns >= t0:
+                return base + int((t_ns - t0) * scale)
+        return t_ns
+
+    def set_clock_scale(self, scale: float) -> None:
+        """From now on the crystal runs at ``scale`` x its nominal frequency."""
+        now = self.sched.now_ns
+        self._skew.append((now, self.local_ns(now), float(scale)))
+        self.clock_scale = float(scale)
+        self.tick_hz = self.fcy_hz if scale == 1.0 else self.fcy_hz * float(scale)
 
     def set_reset_hook(self, hook: Callable[[], None]) -> None:
         self._reset_hook = hook

@@ -114,12 +114,22 @@ class HwTimer:
 
     def _schedule_next(self) -> None:
         self._k = k = self._k + 1
-        t = self._start_ns + k * self._cycles * 1_000_000_000 // self._cpu.fcy_hz
+        t = self._start_ns + int(k * self._cycles * 1_000_000_000 // self._cpu.tick_hz)
         self._event = self._sched.call_at(t, self._expire)
+
+    def retime(self, old_tick_hz: float) -> None:
+        """The crystal changed (``Cpu.set_clock_scale``): later ticks follow the new rate,
+        counted from the last tick (no phase jump)."""
+        if self._cb is None or self._event is None:
+            return
+        last = self._start_ns + int((self._k - 1) * self._cycles * 1_000_000_000 // old_tick_hz)
+        Scheduler.cancel(self._event)
+        self._start_ns, self._k = last, 0
+        self._schedule_next()
 
     def _expire(self) -> None:
         self._k = k = self._k + 1          # _schedule_next, inlined (one call per expiry)
-        t = self._start_ns + k * self._cycles * 1_000_000_000 // self._cpu.fcy_hz
+        t = self._start_ns + int(k * self._cycles * 1_000_000_000 // self._cpu.tick_hz)
         self._event = self._sched.call_at(t, self._expire)
         if self._pending:
             self.missed += 1
@@ -142,7 +152,7 @@ class HwTimer:
 
     @property
     def period_ns(self) -> float:
-        return self._cycles * 1e9 / self._cpu.fcy_hz
+        return self._cycles * 1e9 / self._cpu.tick_hz
 
 
 class EdgeCapture:
@@ -168,7 +178,8 @@ class EdgeCapture:
         if self._handler is None:
             self.lost += 1
             return
-        self._cpu.interrupt(self._deliver, (t - self._epoch_ns()) // 1000)
+        cpu = self._cpu
+        cpu.interrupt(self._deliver, (cpu.local_ns(t) - cpu.local_ns(self._epoch_ns())) // 1000)
 
     def _deliver(self, t_us: int) -> None:
         h = self._handler
@@ -186,7 +197,8 @@ class BoardClock:
         self._epoch_ns = epoch_ns
 
     def ticks_us(self) -> int:
-        return (self._cpu.sched.now_ns - self._epoch_ns()) // 1000
+        cpu = self._cpu
+        return (cpu.local_ns(cpu.sched.now_ns) - cpu.local_ns(self._epoch_ns())) // 1000
 
     def delay_us(self, us: int) -> None:
         if us < 0:

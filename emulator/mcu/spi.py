@@ -5,6 +5,8 @@ SCLK = Fcy / (primary x secondary), primary in {1, 4, 16, 64}, secondary in {1..
 fastest SCLK not above the request and not above 10 MHz and returns it (rounded down to Hz).
 CKP = CPOL; CKE = 1 - CPHA. A transfer blocks the CPU for words x bits / SCLK plus a per-word
 overhead of ``WORD_OVERHEAD_CYCLES`` instruction cycles (write SPIxBUF, poll SPIRBF, read).
+``clock_factor`` (the ``spi_overclock`` fault hook, default 1): a wrong prescaler makes SCLK that
+many times the request, from the next ``configure``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ class SpiMaster:
         self.bus = bus
         self._opts = sclk_options(cpu.fcy_hz)
         self._cache: dict[tuple, tuple] = {}
+        self.clock_factor = 1.0
         self.reset()
 
     def reset(self) -> None:
@@ -50,7 +53,7 @@ class SpiMaster:
 
     def configure(self, *, baudrate: int = 1_000_000, polarity: int = 0, phase: int = 0,
                   bits: int = 8) -> int:
-        key = (baudrate, polarity, phase, bits)
+        key = (baudrate, polarity, phase, bits, self.clock_factor)
         hit = self._cache.get(key)
         old_cpol = self.cfg.cpol
         if hit is not None:
@@ -62,7 +65,7 @@ class SpiMaster:
             raise ValueError(f"{self.name}: polarity and phase must be 0 or 1")
         if bits not in (8, 16):
             raise ValueError(f"{self.name}: bits must be 8 or 16, got {bits}")
-        limit = min(float(baudrate), MAX_SCLK_HZ)
+        limit = min(float(baudrate) * self.clock_factor, MAX_SCLK_HZ)
         for sclk, p, s in self._opts:
             if sclk <= limit:
                 self.primary, self.secondary = p, s

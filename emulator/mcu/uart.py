@@ -23,6 +23,9 @@
   back-to-back bytes, so a late stop-bit sample sees the next start bit). Within about +4.5 %
   / -5.9 % nothing changes; beyond, bytes are corrupted deterministically and a stop bit read
   as 0 counts as a framing error.
+* Fault hooks: ``line_fault(data, t_ns, direction)`` (``"tx"``: what the far end receives,
+  ``"rx"``: what reaches our receiver) may corrupt or drop bytes on the wire; ``retime(scale)``
+  runs the baud generator from a crystal ``scale`` times its nominal frequency (clock_drift).
 """
 
 from __future__ import annotations
@@ -88,6 +91,8 @@ class Uart:
         self._handler: Callable[[], None] | None = None
         self._irq_trigger = 1
         self._irq_priority = 1
+        self.line_fault: Callable[[bytes, int, str], bytes] | None = None
+        self.clock_scale = 1.0
         self._power_reset()
 
     # ----------------------------------------------------------------- state
@@ -143,9 +148,8 @@ class Uart:
             raise ValueError(f"{self.name}: baud rate must be positive, got {baudrate}")
         self._sync(self._sched.now_ns)      # bytes that arrived while disabled are gone
         self.brg = brg_for(self._cpu.fcy_hz, baudrate)
-        self.baudrate = actual_baud(self._cpu.fcy_hz, self.brg)
         self.frame_bits = 1 + bits + (0 if parity is None else 1) + stop
-        self._byte_ps = round(self.frame_bits * 16 * (self.brg + 1) * 1e12 / self._cpu.fcy_hz)
+        self._set_rate()
         self._fifo.clear()
         self._overruns = 0
         self._oerr = False
@@ -153,6 +157,18 @@ class Uart:
         self.enabled = True
         self._update_tables()
         return round(self.baudrate)
+
+    def _set_rate(self) -> None:
+        fcy = self._cpu.fcy_hz * self.clock_scale
+        self.baudrate = actual_baud(fcy, self.brg)
+        self._byte_ps = round(self.frame_bits * 16 * (self.brg + 1) * 1e12 / fcy)
+
+    def retime(self, scale: float) -> None:
+        """The crystal now runs at ``scale`` x nominal: the baud rate follows (BRG unchanged)."""
+        self.clock_scale = float(scale)
+        if self.enabled:
+            self._set_rate()
+            self._update_tables()
 
     def write(self, buf) -> int:
         if not self.enabled:
@@ -286,6 +302,8 @@ class Uart:
                 trans, ferr = table
                 self.counters["rx_framing_errors"] += sum(ferr[b] for b in data)
                 data = bytes(data).translate(trans)
+        if self.line_fault is not None:
+            data = self.line_fault(bytes(data), start, "rx")
         self._rx_runs.append([start, bytes(data), 0, byte_ps])
         self._rx_end_ns = start - (-(len(data) * byte_ps) // PS_PER_NS)
         self._arm()
@@ -295,8 +313,14 @@ class Uart:
 
     def drain_tx(self, up_to_ns: int | None = None) -> bytes:
         """Bytes whose last (stop) bit has left by ``up_to_ns`` (default now), as the far end
-        receives them (baud mismatch applied)."""
+        receives them (baud mismatch and ``line_fault`` applied)."""
         t = self._sched.now_ns if up_to_ns is None else int(up_to_ns)
+        out = self._drain_tx(t)
+        if out and self.line_fault is not None:
+            return self.line_fault(out, t, "tx")
+        return out
+
+    def _drain_tx(self, t: int) -> bytes:
         runs = self._tx_runs
         out = bytearray()
         byte_ps = self._byte_ps
@@ -304,7 +328,7 @@ class Uart:
         if delivered:                   # bytes that left before an MCU reset come first
             self._tx_delivered = b""
             if runs:
-                return delivered + self.drain_tx(t)
+                return delivered + self._drain_tx(t)
             return delivered
         while runs:
             run = runs[0]

@@ -36,6 +36,9 @@ Faults counted (never raised): ``partial_word`` (odd byte count), ``extra_words`
 one word in one CS assertion; answered with 0x0000), ``reserved_bits`` (a WRITE word with
 non-zero reserved bits), ``not_selected`` (exchange without select), ``bad_input`` (a NaN/inf
 physical input; the output rails at +full scale).
+
+``stuck`` (the ``sensor_stuck`` fault hook): the conversion register holds the last word of
+each channel from before the fault; ``stuck_reads`` counts the frames that returned a held word.
 """
 
 from __future__ import annotations
@@ -84,6 +87,9 @@ class Adi_ADIS16100:
         self.ain1_v = 0.0
         self.ain2_v = 0.0
         self.faults: dict[str, int] = {}
+        self.stuck = False
+        self.stuck_reads = 0
+        self.last_out: list[int | None] = [None, None, None, None]   # per channel
         self.power_cycle()
 
     def power_cycle(self) -> None:
@@ -119,11 +125,17 @@ class Adi_ADIS16100:
         """CS falling edge: the ADC samples the channel selected by the previous frame."""
         self._selected = True
         self._words_in_frame = 0
+        ch = (self._control >> ADDR_SHIFT) & 3
+        if self.stuck and self.last_out[ch] is not None:
+            self._out = self.last_out[ch]
+            self.stuck_reads += 1
+            return
         try:
             self._out = self._convert()
         except (ValueError, OverflowError):           # NaN/inf input: a railed output
             self._fault("bad_input")
-            self._out = ((self._control >> ADDR_SHIFT) & 3) << 12 | 0x7FF
+            self._out = ch << 12 | 0x7FF
+        self.last_out[ch] = self._out
 
     def exchange(self, mosi: bytes, t_ns: int) -> bytes:
         """Clock whole 16-bit words (MSB first); only the first word of a frame is valid."""

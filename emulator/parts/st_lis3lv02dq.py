@@ -72,6 +72,8 @@ class St_LIS3LV02DQ:
         self.accel_b_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.temp_c = 25.0
         self.faults: dict[str, int] = {}
+        self.stuck = False              # sensor_stuck fault hook: the output registers hold
+        self.stuck_reads = 0            # output-data-rate samples not taken while stuck
         self.power_cycle()
 
     def power_cycle(self, t_ns: int = 0) -> None:
@@ -121,7 +123,11 @@ class St_LIS3LV02DQ:
         missed = tick - self._tick > 1
         self._tick = tick
         try:
-            words = self._sample()
+            if self.stuck:
+                self.stuck_reads += 1
+                words = list(self._words)
+            else:
+                words = self._sample()
         except (ValueError, OverflowError):           # NaN/inf input: keep the last sample
             self._fault("bad_input")
             words = list(self._words)

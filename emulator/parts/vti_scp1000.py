@@ -78,6 +78,8 @@ class Vti_SCP1000:
         self.pressure_pa = 101325.0
         self.temp_c = 25.0
         self.faults: dict[str, int] = {}
+        self.stuck = False              # sensor_stuck fault hook: results repeat the last one
+        self.stuck_reads = 0
         self.refresh_inputs: Callable[[int], None] | None = None
         self.eeprom = bytearray(0x40)
         self.power_cycle(0)
@@ -112,6 +114,11 @@ class Vti_SCP1000:
         self._done, self._drdy = k, True
         if self.refresh_inputs is not None:
             self.refresh_inputs(t_ns)
+        if self.stuck:
+            self.stuck_reads += 1
+            if self._mode == MODE_LOW_POWER:
+                self._mode = 0
+            return
         try:
             p = max(0, min((1 << 19) - 1, round(self.pressure_pa / PA_PER_LSB)))
             t = max(-8192, min(8191, round(self.temp_c / TEMP_C_PER_LSB)))

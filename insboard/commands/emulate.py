@@ -35,9 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", default=None, help="truth CSV path (also writes <stem>_gps.csv)")
     parser.add_argument("--vcd", default=None, help="write the SPI bus trace as VCD")
     parser.add_argument("--faults", default=None,
-                        help="fault-injection TOML ([[fault]] at_s, kind, ...), all applied: link_drop "
-                             "(duration_s), rail_droop (volts, rail v5|v3v3|v9, duration_s), "
-                             "gps_outage (duration_s: receiver silent), spi_overclock (factor, duration_s)")
+                        help="fault-injection TOML ([[fault]] kind, at_s and the kind's parameters; "
+                             "docs/faults.md); the fault log goes to <truth stem>_faults.jsonl")
     parser.add_argument("--flash", default=None, help="persist the flash contents in this file")
 
 
@@ -81,4 +80,7 @@ def run(args: argparse.Namespace) -> int:
           f"{s['frames_sent']}, dropped (tx full) {s['frames_dropped_tx']}, commands {s['commands']}, "
           f"bytes out {s['bytes_out']}, link {s['link']}, lateness p99 {s['lateness_p99_ms']} ms",
           file=sys.stderr)
+    if session.faults:
+        print(f"faults: {s['faults_applied']} applied, {s['faults_not_applied']} not applied"
+              + (" (log next to the truth file)" if args.truth else ""), file=sys.stderr)
     return 0
