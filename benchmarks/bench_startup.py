@@ -9,7 +9,8 @@ Each figure is measured by launching the real CLI as a subprocess:
    (``--speed max``, truth written), median of ``--repeats`` launches, alternating scenarios so
    that the machine's load hits both alike. Targets: 1 h / 10 min <= 1.3, 1 h <= 1.5 s.
 2. full runs (``--speed max``, thesis grade and GPS, truth written): wall time from launch to
-   exit (virtual / wall = the end-to-end speed; target >= 100x) and the process's peak RSS
+   exit (virtual / wall = the end-to-end speed; target >= 100x), the process's CPU time (user +
+   sys: on a loaded machine, what the wall time would be on an idle one) and peak RSS
    (``os.wait4``). Targets: 1 h <= 300 MB, 1 h / 10 min <= 1.25.
 3. ``--rehearse``: a 1-hour ``insboard rehearse`` (host built in); the peak RSS (VmHWM) of the
    rehearsal process (the host) and of its emulator child, polled from /proc, against a 10-minute
@@ -123,7 +124,9 @@ def full_run(scenario: str, virtual_s: float, work: Path) -> dict[str, float]:
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode})")
-    return {"wall_s": wall, "speed_x": virtual_s / wall, "rss_mb": ru.ru_maxrss / 1024.0}
+    cpu = ru.ru_utime + ru.ru_stime
+    return {"wall_s": wall, "speed_x": virtual_s / wall, "cpu_s": cpu, "cpu_speed_x": virtual_s / cpu,
+            "rss_mb": ru.ru_maxrss / 1024.0}
 
 
 def rehearsal(scenario: str, work: Path) -> dict[str, float]:
@@ -166,8 +169,8 @@ def main() -> int:
         if not args.no_full:
             res = {k: full_run(name, dur, work) for k, (name, dur) in scen.items()}
             for k, r in res.items():
-                print(f"full emulate {k:>6}: wall {r['wall_s']:.1f} s end to end = {r['speed_x']:.1f}x real time, "
-                      f"peak RSS {r['rss_mb']:.0f} MB")
+                print(f"full emulate {k:>6}: wall {r['wall_s']:.1f} s end to end = {r['speed_x']:.1f}x real time "
+                      f"(CPU {r['cpu_s']:.1f} s = {r['cpu_speed_x']:.1f}x per CPU second), peak RSS {r['rss_mb']:.0f} MB")
             print(f"peak RSS 1 h / 10 min = {res['1 h']['rss_mb'] / res['10 min']['rss_mb']:.2f}  "
                   f"(target <= 1.25; 1 h {res['1 h']['rss_mb']:.0f} MB, target <= 300 MB); "
                   f"speed target >= 100x")

@@ -21,7 +21,7 @@ from firmware.app import FirmwareImage
 from firmware.config import FirmwareConfig
 
 NS_PER_S = 1_000_000_000
-STEP_NS = 5_000_000                 # max speed: 5 ms slices (link latency bound)
+STEP_NS = 20_000_000                # max speed: 20 ms slices (the link latency bound: 0.2 ms of wall at 100x)
 REALTIME_STEP_NS = 2_000_000        # paced runs: 2 ms slices (pacing granularity)
 STALL_PENDING_BYTES = 16_384        # max mode: wait for the client above this much pending
 TRUTH_PERIOD_NS = NS_PER_S          # truth rows are written in batches of 1 s of virtual time
@@ -335,7 +335,7 @@ def run_firmware_board(duration_s: float, *, seed: int = 1, waveforms: bool = Tr
     end_ns = int(duration_s * NS_PER_S)
     t = 0
     while t < end_ns:
-        t = min(t + 100 * STEP_NS, end_ns)
+        t = min(t + 500_000_000, end_ns)
         board.sched.run_until(t)
         board.uart1.drain_tx(t)
         board.uart_gps_out.drain_tx(t)

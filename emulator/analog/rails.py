@@ -19,6 +19,7 @@ NOMINAL_V = {"v9": 9.0, "v5": 5.0, "v3v3": 3.3}
 TOLERANCE_V = {"v9": 0.45, "v5": 0.05, "v3v3": 0.033}
 NOISE_V_RMS = {"v9": 60e-6, "v5": 30e-6, "v3v3": 136e-6}
 _ORDER = ("v9", "v5", "v3v3")
+_NOISE = tuple(NOISE_V_RMS[name] for name in _ORDER)
 _BLOCK = 4096
 
 
@@ -30,9 +31,10 @@ class Rails:
         self.noise = noise
         self._static_rng = rng(self.seed, "rails/static")
         self._noise_rng = rng(self.seed, "rails/noise")
-        self._noise_block = np.zeros((0, 3))
+        self._rows: list[list[float]] = []          # the current noise block, as plain floats
         self._next = 0
-        self._last: dict[str, tuple[float, float]] = {}
+        self._last_t: list[float | None] = [None, None, None]    # per rail (_ORDER): last t_s ...
+        self._last_v = [0.0, 0.0, 0.0]                           # ... and the value read then
         self.power_ups = 0
         self.static_v: dict[str, float] = {}
         self.droop_v: dict[str, float] = dict.fromkeys(_ORDER, 0.0)
@@ -43,28 +45,31 @@ class Rails:
         draw = self._static_rng.uniform(-1.0, 1.0, size=3)
         self.static_v = {name: NOMINAL_V[name] + TOLERANCE_V[name] * float(d)
                          for name, d in zip(_ORDER, draw)}
-        self._last.clear()
+        self._last_t = [None, None, None]
         self.power_ups += 1
 
-    def _read(self, name: str, t_s: float) -> float:
-        last = self._last.get(name)
-        if last is not None and last[0] == t_s:
-            return last[1]
-        value = self.static_v[name] - self.droop_v[name]
+    def _read(self, i: int, t_s: float) -> float:
+        """Rail ``_ORDER[i]`` at ``t_s``: every new reading takes the next row of the noise block
+        (and that rail's column of it)."""
+        if self._last_t[i] == t_s:
+            return self._last_v[i]
+        name = _ORDER[i]
+        value = self.static_v[name] - self.droop_v[name]     # (dicts: faults change them)
         if self.noise:
-            if self._next >= len(self._noise_block):
-                self._noise_block = self._noise_rng.standard_normal((_BLOCK, 3))
+            if self._next >= len(self._rows):
+                self._rows = self._noise_rng.standard_normal((_BLOCK, 3)).tolist()
                 self._next = 0
-            value += NOISE_V_RMS[name] * float(self._noise_block[self._next, _ORDER.index(name)])
+            value += _NOISE[i] * self._rows[self._next][i]
             self._next += 1
-        self._last[name] = (t_s, value)
+        self._last_t[i] = t_s
+        self._last_v[i] = value
         return value
 
     def v9(self, t_s: float) -> float:
-        return self._read("v9", t_s)
+        return self._read(0, t_s)
 
     def v5(self, t_s: float) -> float:
-        return self._read("v5", t_s)
+        return self._read(1, t_s)
 
     def v3v3(self, t_s: float) -> float:
-        return self._read("v3v3", t_s)
+        return self._read(2, t_s)

@@ -27,8 +27,8 @@ import numpy as np
 from emulator.seeding import rng
 from emulator.sensors.api import SensedInputs
 from emulator.sensors.grade import Grade, load_grade
-from emulator.world import earth, magnetic
-from emulator.world.atmosphere import geopotential_m, pitot_dp_pa
+from emulator.world import magnetic
+from emulator.world.atmosphere import R_AIR_J_PER_KG_K, geopotential_m, pitot_dp_pa
 from emulator.world.scenario import Environment
 from emulator.world.columns import C_ALT, C_LAT, C_LON, N_COLS
 
@@ -80,13 +80,21 @@ class _Drift:
         if self.q > 0.0:
             w = self.gen_gm.standard_normal((n, self.n_ch)) * self.q
             phi = self.phi
-            for c in range(self.n_ch):   # y[k] = phi y[k-1] + q w[k] (AR(1)), on plain floats
-                y, col = float(self.gm[c]), []
-                for wk in w[:, c].tolist():
-                    y = wk + phi * y
-                    col.append(y)
-                out[:, c] = col
-                self.gm[c] = y
+            if (n - 1) * -math.log(phi) < 1.0:
+                # y[k] = phi y[k-1] + w[k] = phi^k (phi y[-1] + sum_{j<=k} phi^-j w[j]); the
+                # scaling stays within e^1, so the cumulative sum loses no precision
+                pk = phi ** np.arange(n)
+                y = pk[:, None] * (phi * self.gm + np.cumsum(w / pk[:, None], axis=0))
+                out += y
+                self.gm = y[-1].copy()
+            else:                        # short correlation times: the recursion itself
+                for c in range(self.n_ch):
+                    yc, col = float(self.gm[c]), []
+                    for wk in w[:, c].tolist():
+                        yc = wk + phi * yc
+                        col.append(yc)
+                    out[:, c] = col
+                    self.gm[c] = yc
         if self.k > 0.0:
             r = self.rw + np.cumsum(self.gen_rw.standard_normal((n, self.n_ch)) * self.k, axis=0)
             self.rw = r[-1].copy()
@@ -217,17 +225,28 @@ class SensorSuite:
         out[:, 6:9] = (temp + self.gyro.self_heating_c)[:, None]
         out[:, 9] = temp + self.accel.self_heating_c
         geo = geopotential_m(rows[:, C_ALT])
-        out[:, 10] = (self._atm.pressure_pa(geo) + self.pressure_offset_pa
-                      + self.pressure_temp_coeff * (temp - T_REF_C) + pn)
+        p_pa = self._atm.pressure_pa(geo)
+        out[:, 10] = p_pa + self.pressure_offset_pa + self.pressure_temp_coeff * (temp - T_REF_C) + pn
         out[:, 11] = temp
+        # local NED -> ECEF of the wind and of the start place's field (earth.mat_en, written out),
+        # then into body axes with mat_eb (row-major in columns 6..14: m_rc = rows[:, 6 + 3 r + c])
         lat, lon = np.radians(rows[:, C_LAT]), np.radians(rows[:, C_LON])
-        mat_en = earth.mat_en(lat, lon)
-        mat_eb = rows[:, 6:15].reshape(-1, 3, 3)
-        air_e = rows[:, 3:6] - mat_en @ self._wind_n
-        vx = np.einsum("ni,ni->n", mat_eb[:, :, 0], air_e)
-        out[:, 12] = pitot_dp_pa(self._atm.density_kgpm3(geo), vx) + self.diff_offset_pa + dpn
-        field_e = mat_en @ self.field_n0_apm
-        field_b = np.einsum("nji,nj->ni", mat_eb, field_e)
+        sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+
+        def to_e(u_n):
+            un, ue, ud = (float(x) for x in u_n)
+            return (-sl * co * un - so * ue - cl * co * ud, -sl * so * un + co * ue - cl * so * ud,
+                    cl * un - sl * ud)
+
+        m = [rows[:, 6 + k] for k in range(9)]
+        wind_e = to_e(self._wind_n)
+        vx = sum(m[3 * r] * (rows[:, 3 + r] - wind_e[r]) for r in range(3))   # air velocity along x_b
+        rho = p_pa / (R_AIR_J_PER_KG_K * self._atm.temperature_k(geo))
+        out[:, 12] = pitot_dp_pa(rho, vx) + self.diff_offset_pa + dpn
+        field_e = to_e(self.field_n0_apm)
+        field_b = np.empty((t.size, 3))
+        for c in range(3):
+            field_b[:, c] = m[c] * field_e[0] + m[3 + c] * field_e[1] + m[6 + c] * field_e[2]
         out[:, 13:16] = magnetic.apply_airframe(field_b, self._soft, self._hard) + mn
         out += self._turn_on
 
