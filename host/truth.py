@@ -46,21 +46,24 @@ class GpsTruth:
 
 def _read_table(path: Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
     try:
-        lines = path.read_text().splitlines()
+        with path.open() as fh:
+            first = fh.readline()
+            header = [h.strip() for h in first.split(",")]
+            missing = [c for c in required if c not in header] if first else []
+            if first and not missing:
+                try:                        # fast path: plain numbers, parsed as the file is read
+                    data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2)
+                    if data.size and data.shape[1] == len(header):
+                        return {h: data[:, i] for i, h in enumerate(header)}
+                except ValueError:
+                    pass
+        lines = path.read_text().splitlines() if first else []
     except OSError as exc:
         raise ValueError(f"{path}: cannot read truth file: {exc}") from exc
     if not lines:
         raise ValueError(f"{path}: empty truth file")
-    header = [h.strip() for h in lines[0].split(",")]
-    missing = [c for c in required if c not in header]
     if missing:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)}")
-    try:                                    # fast path: plain numbers
-        data = np.loadtxt(lines[1:], delimiter=",", dtype=float, ndmin=2)
-        if data.size and data.shape[1] == len(header):
-            return {h: data[:, i] for i, h in enumerate(header)}
-    except ValueError:
-        pass
     rows = []
     for n, line in enumerate(lines[1:], start=2):
         if not line.strip():

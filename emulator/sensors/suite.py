@@ -69,6 +69,7 @@ class _Drift:
         self.q = sigma * math.sqrt(1.0 - self.phi ** 2)
         self.k = k_rw / math.sqrt(DRIFT_HZ)
         self.gm = gen_gm.standard_normal(n_ch) * sigma   # stationary start
+        self._pk: dict[int, np.ndarray] = {}              # phi^k, k = 0 .. n-1, per block length
         self.rw = np.zeros(n_ch)
 
     def block(self, n_fine: int) -> np.ndarray:
@@ -83,8 +84,10 @@ class _Drift:
             if (n - 1) * -math.log(phi) < 1.0:
                 # y[k] = phi y[k-1] + w[k] = phi^k (phi y[-1] + sum_{j<=k} phi^-j w[j]); the
                 # scaling stays within e^1, so the cumulative sum loses no precision
-                pk = phi ** np.arange(n)
-                y = pk[:, None] * (phi * self.gm + np.cumsum(w / pk[:, None], axis=0))
+                pk = self._pk.get(n)
+                if pk is None:
+                    pk = self._pk[n] = (phi ** np.arange(n))[:, None]
+                y = pk * (phi * self.gm + np.cumsum(w / pk, axis=0))
                 out += y
                 self.gm = y[-1].copy()
             else:                        # short correlation times: the recursion itself
