@@ -39,6 +39,7 @@ from emulator.links.base import DEFAULT_PENDING_CAP_BYTES, BufferedLink
 _TIOCPKT = getattr(termios, "TIOCPKT", 0x5420)
 _TIOCPKT_FLUSHREAD = 0x01
 _EMPTY_CONFIRM_S = 0.03
+CLOSE_STALL_S = 3.0          # closing: give up on a client that has read nothing for this long
 
 
 class PtyLink(BufferedLink):
@@ -176,14 +177,16 @@ class PtyLink(BufferedLink):
                 return False
             self._wait(min(0.01, deadline - now))
 
-    def close(self, drain_timeout_s: float = 5.0) -> None:
+    def close(self, drain_timeout_s: float = 60.0) -> None:
         """Close the pty. When a client has been seen, first wait (bounded by
-        ``drain_timeout_s``, and by 0.5 s without progress) until it has read what was written:
-        closing the master would discard what it has not read yet."""
+        ``drain_timeout_s``, and by ``CLOSE_STALL_S`` without progress) until it has read what
+        was written: closing the master would discard what it has not read yet. A client that
+        keeps reading gets everything, however slowly it reads (a loaded machine, a host doing
+        a long computation between reads); an interrupted run passes 0 and closes at once."""
         if self.closed:
             return
         if self.client_seen and drain_timeout_s > 0:
-            self.drain(drain_timeout_s)
+            self.drain(drain_timeout_s, stall_s=CLOSE_STALL_S)
         super().close()
         for fd in (self._master, self._slave):
             try:
