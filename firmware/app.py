@@ -80,6 +80,7 @@ class BoardFirmware:
         self.streaming = False
         self.selftest = 0
         self.flash_ok = False
+        self.flash_wait = False        # flash answered RDSR busy at boot: mount once it is idle
         self.pressure_ok = False
         self.pressure_mode = (scp1000.HIGH_RESOLUTION if self.cfg.pressure_mode == "high_resolution"
                               else scp1000.HIGH_SPEED)
@@ -152,6 +153,11 @@ class BoardFirmware:
         self.flash_ok = ok_id
         if ok_id:
             flags |= SELFTEST["flash"]
+        elif boot:
+            # a sector erase outlives a software/brown-out reset (the chip keeps its supply) and
+            # the part ignores RDID while WIP = 1: wait for it instead of losing the log all boot
+            st = self.flash.status()
+            self.flash_wait = st != 0xFF and bool(st & m25p64.SR_WIP)
         for name, gyro in zip(("gyro_x", "gyro_y", "gyro_z"), self.gyros):
             if gyro.setup() and gyro.self_test():
                 flags |= SELFTEST[name]
@@ -268,6 +274,12 @@ class BoardFirmware:
             self._gps_chunk(len(self.gps_buf), self.gps_last_rx_us)
         if self.commands.queue:
             self.commands.run_queued()
+        if self.flash_wait and not self.flash.busy():
+            self.flash_wait = False
+            self.flash_ok = self.flash.read_id() == m25p64.JEDEC_ID
+            if self.flash_ok:
+                self.selftest |= SELFTEST["flash"]
+                self.log.mount()
         if self.flash_ok:
             self.log.service()
             if self.reading:
@@ -304,7 +316,7 @@ class BoardFirmware:
             s |= STATE["streaming"]
         if self.log.logging:
             s |= STATE["logging"]
-        if self.log.busy or self.log.erasing:
+        if self.log.busy or self.log.erasing or self.flash_wait:
             s |= STATE["flash_busy"]
         if self.pressure_ok:
             s |= STATE["pressure_ready"]

@@ -26,7 +26,6 @@ from protocol_spec.codec import Corruption, Decoder, Frame
 
 from firmware import budget
 from firmware.config import MAX_RATE_HZ
-from firmware.drivers.m25p64 import CAPACITY_BYTES
 from firmware.wire import ARGS, ERROR, MSG_ID, OPCODE_NAME, RATE_STREAM, RESULT, STREAM
 
 if TYPE_CHECKING:
@@ -178,6 +177,8 @@ class CommandHandler:
         return ()
 
     def _need_flash(self) -> None:
+        if self.fw.flash_wait:
+            raise Nack("busy", 0)           # still busy from before the reset; mounted when idle
         if not self.fw.flash_ok:
             raise Nack("flash_error", 0)
 
@@ -189,7 +190,7 @@ class CommandHandler:
         if log.erasing or self.fw.reading:
             raise Nack("busy", 0)
         if log.full:
-            raise Nack("flash_error", 1)
+            raise Nack("flash_error", 2 if log.capacity < log.chip_bytes else 1)
         log.start()
         return ()
 
@@ -225,7 +226,7 @@ class CommandHandler:
 
     def op_log_info(self) -> tuple:
         self._need_flash()
-        return (self.fw.log.used_bytes, CAPACITY_BYTES)
+        return (self.fw.log.used_bytes, self.fw.log.capacity)
 
     def op_reset(self) -> tuple:
         if not self.resetting:            # a reset that arrives while one is pending joins it

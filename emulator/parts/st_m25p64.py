@@ -29,15 +29,24 @@ every instruction except RDSR is ignored.
 Busy times (``timing="typ"`` default, or ``"max"``): tW 1.3/15 ms, tPP 1.4/5 ms, tSE 1/3 s,
 tBE 68/160 s.
 
-Persistence: ``St_M25P64(path)`` loads the contents from ``path`` (an .npz of the non-erased
-4 KiB blocks) if it exists, ``save()`` writes it; status BP/SRWD bits are stored too.
+Persistence (crash-consistent): ``St_M25P64(path)`` keeps the contents in ``path`` itself, a raw
+image (8 MiB, erased = 0xFF) plus a 512-byte trailer (magic, the BP/SRWD status bits and a
+one-entry intent journal), memory-mapped: every page program, sector/bulk erase and status
+write reaches the file as it executes, so a SIGKILL of the emulator loses nothing that was
+programmed. An operation is first written to the journal, then applied, then the journal is
+cleared; opening an image whose journal is set re-applies it (programs AND, erases set 0xFF:
+both idempotent), so an erase torn by a kill completes instead of leaving stale data. An
+older ``.npz`` image (the non-erased 4 KiB blocks) is converted in place when opened.
+``save()`` flushes (or, given another path, writes a copy).
 Faults counted: ``bad_command``, ``bad_length``, ``no_wel``, ``busy``, ``protected``,
 ``deep_power_down``, ``not_selected``.
 """
 
 from __future__ import annotations
 
+import mmap
 import os
+import struct
 import zipfile
 
 import numpy as np
@@ -55,6 +64,12 @@ BUSY_NS = {"typ": {WRSR: 1_300_000, PP: 1_400_000, SE: 1_000_000_000, BE: 68_000
 HEADER = {WREN: 0, WRDI: 0, RDSR: 0, WRSR: 0, READ: 3, FAST_READ: 4, PP: 3, SE: 3, BE: 0,
           RDID: 0, DP: 0, RES: 3}
 EXACT_LEN = {WREN: 1, WRDI: 1, WRSR: 2, SE: 4, BE: 1, DP: 1}
+IMAGE_MAGIC = b"M25P64\x00\x01"
+#: trailer after the 8 MiB: magic, status_nv, journal op, address, length, data (page)
+_TRAILER = struct.Struct("<8sBBIH256s")
+TRAILER_BYTES = 512
+_OFF_STATUS = SIZE_BYTES + 8
+_OFF_OP = SIZE_BYTES + 9
 
 
 def protected_from(bp: int) -> int:
@@ -76,31 +91,68 @@ class St_M25P64:
         if timing not in BUSY_NS:
             raise ValueError(f"timing must be 'typ' or 'max', not {timing!r}")
         self.name, self.path, self.busy_ns = name, path, BUSY_NS[timing]
-        self.mem = np.full(SIZE_BYTES, 0xFF, dtype=np.uint8)
-        self.status_nv = 0                       # SRWD and BP bits
+        self._map: mmap.mmap | None = None
+        self._status_nv = 0                      # SRWD and BP bits
         self.faults: dict[str, int] = {}
-        if path is not None and os.path.exists(path):
-            self._load(path)
+        if path is None:
+            self.mem = np.full(SIZE_BYTES, 0xFF, dtype=np.uint8)
+        else:
+            self._open_image(path)
         self.power_cycle()
 
-    def _load(self, path: str | os.PathLike) -> None:
-        try:
-            with np.load(path) as f:
-                blocks, data, status = f["blocks"], f["data"], int(f["status"])
-            self.mem.reshape(-1, BLOCK_BYTES)[blocks] = data
-        except (OSError, ValueError, KeyError, IndexError, zipfile.BadZipFile) as exc:
-            raise ValueError(f"{path}: not a flash image saved by St_M25P64 ({exc})") from None
-        self.status_nv = status & 0x9C
+    # -- the image file ----------------------------------------------------------------------
+    def _open_image(self, path: str | os.PathLike) -> None:
+        if not os.path.exists(path):
+            _write_image(path, np.full(SIZE_BYTES, 0xFF, dtype=np.uint8), 0)
+        else:
+            with open(path, "rb") as f:
+                head = f.read(4)
+            if head[:2] == b"PK":                 # an .npz of an older version: convert
+                mem, status = _load_npz(path)
+                _write_image(path, mem, status)
+        size = os.path.getsize(path)
+        if size != SIZE_BYTES + TRAILER_BYTES:
+            raise ValueError(f"{path}: not a flash image saved by St_M25P64 ({size} bytes, "
+                             f"expected {SIZE_BYTES + TRAILER_BYTES})")
+        with open(path, "r+b") as f:
+            self._map = mmap.mmap(f.fileno(), SIZE_BYTES + TRAILER_BYTES)
+        magic, status, op, addr, n, data = _TRAILER.unpack_from(self._map, SIZE_BYTES)
+        if magic != IMAGE_MAGIC:
+            self._map.close()
+            raise ValueError(f"{path}: not a flash image saved by St_M25P64 (bad magic)")
+        self.mem = np.frombuffer(self._map, dtype=np.uint8, count=SIZE_BYTES)
+        self._status_nv = status & 0x9C
+        if op:                                    # torn by a kill: finish what was started
+            self._apply(op, addr, data[:n])
+            self._map[_OFF_OP] = 0
+
+    @property
+    def status_nv(self) -> int:
+        return self._status_nv
+
+    @status_nv.setter
+    def status_nv(self, value: int) -> None:
+        self._status_nv = value & 0x9C
+        if self._map is not None:
+            self._map[_OFF_STATUS] = self._status_nv
 
     def save(self, path: str | os.PathLike | None = None) -> None:
-        """Write the non-erased 4 KiB blocks and the non-volatile status bits to ``path``."""
-        path = path if path is not None else self.path
-        if path is None:
-            raise ValueError("no path to save the flash contents to")
-        view = self.mem.reshape(-1, BLOCK_BYTES)
-        blocks = np.flatnonzero((view != 0xFF).any(axis=1))
-        with open(path, "wb") as f:
-            np.savez(f, blocks=blocks, data=view[blocks], status=np.int64(self.status_nv))
+        """Flush the image to its file (already up to date in the OS), or write a copy to
+        ``path``."""
+        if path is None or (self.path is not None and os.fspath(path) == os.fspath(self.path)):
+            if self._map is None:
+                raise ValueError("no path to save the flash contents to")
+            self._map.flush()
+            return
+        _write_image(path, self.mem, self._status_nv)
+
+    def close(self) -> None:
+        """Flush and unmap the image (the part is unusable afterwards)."""
+        if self._map is not None:
+            self._map.flush()
+            self.mem = np.array(self.mem)         # drop the view before closing the map
+            self._map.close()
+            self._map = None
 
     def power_cycle(self) -> None:
         """Power loss: WEL and deep power-down reset; an operation in progress is completed."""
@@ -203,18 +255,63 @@ class St_M25P64:
         if (op == BE and limit < SIZE_BYTES) or addr >= limit:
             self._fault("protected")
             return False
+        if op == PP:
+            n = len(buf) - 4
+            data = bytes(buf[4:]) if n <= PAGE_BYTES else bytes(buf[-PAGE_BYTES:])
+            if n > PAGE_BYTES:                    # of more than 256 bytes only the last 256 count
+                addr = addr - addr % PAGE_BYTES + (addr + n - PAGE_BYTES) % PAGE_BYTES
+        else:
+            data = b""
+        m = self._map
+        if m is not None:                         # journal first: a kill mid-way is re-applied
+            _TRAILER.pack_into(m, SIZE_BYTES, IMAGE_MAGIC, self._status_nv, 0, addr, len(data),
+                               data)
+            m[_OFF_OP] = op
+        self._apply(op, addr, data)
+        if m is not None:
+            m[_OFF_OP] = 0
+        return True
+
+    def _apply(self, op: int, addr: int, data: bytes) -> None:
         if op == BE:
             self.mem[:] = 0xFF
         elif op == SE:
             base = addr - addr % SECTOR_BYTES
             self.mem[base:base + SECTOR_BYTES] = 0xFF
-        else:
-            page, n = addr - addr % PAGE_BYTES, len(buf) - 4
-            data = np.frombuffer(buf, dtype=np.uint8, offset=4)[-PAGE_BYTES:]
+        elif op == PP:
+            page, n = addr - addr % PAGE_BYTES, len(data)
+            arr = np.frombuffer(data, dtype=np.uint8)
             if addr % PAGE_BYTES + n <= PAGE_BYTES:          # the usual case: no wrap
-                self.mem[addr:addr + n] &= data
+                self.mem[addr:addr + n] &= arr
             else:
-                skipped = max(0, n - PAGE_BYTES)
-                offs = (addr % PAGE_BYTES + skipped + np.arange(len(data))) % PAGE_BYTES
-                self.mem[page + offs] &= data
-        return True
+                offs = (addr % PAGE_BYTES + np.arange(n)) % PAGE_BYTES
+                self.mem[page + offs] &= arr
+
+
+def _write_image(path: str | os.PathLike, mem: np.ndarray, status: int) -> None:
+    """A complete raw image at ``path``, atomically (temporary file + rename)."""
+    tmp = f"{os.fspath(path)}.tmp{os.getpid()}"
+    trailer = bytearray(TRAILER_BYTES)
+    _TRAILER.pack_into(trailer, 0, IMAGE_MAGIC, status & 0x9C, 0, 0, 0, b"")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(memoryview(np.ascontiguousarray(mem, dtype=np.uint8)))
+            f.write(trailer)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _load_npz(path: str | os.PathLike) -> tuple[np.ndarray, int]:
+    """Contents and status bits of an image saved by an older St_M25P64 (.npz of 4 KiB blocks)."""
+    mem = np.full(SIZE_BYTES, 0xFF, dtype=np.uint8)
+    try:
+        with np.load(path) as f:
+            blocks, data, status = f["blocks"], f["data"], int(f["status"])
+        mem.reshape(-1, BLOCK_BYTES)[blocks] = data
+    except (OSError, ValueError, KeyError, IndexError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{path}: not a flash image saved by St_M25P64 ({exc})") from None
+    return mem, status

@@ -22,6 +22,14 @@ PAGE_BYTES = 256
 SECTOR_BYTES = 64 * 1024
 CAPACITY_BYTES = 8 * 1024 * 1024
 SR_WIP, SR_WEL = 0x01, 0x02
+SR_BP_SHIFT, SR_BP_MASK = 2, 0x07
+
+
+def protected_from(status: int) -> int:
+    """Lowest write-protected address for status register ``status`` (BP2..BP0 protect the top
+    1/64 .. all of the chip; 0: nothing, i.e. CAPACITY_BYTES)."""
+    bp = (status >> SR_BP_SHIFT) & SR_BP_MASK
+    return CAPACITY_BYTES if bp == 0 else 0 if bp == 7 else CAPACITY_BYTES - (CAPACITY_BYTES >> (7 - bp))
 MODE = (8_000_000, 0, 0, 8)  # reaches 7.37 MHz on the dsPIC prescalers; 10 MHz gave MISO timing faults
 
 

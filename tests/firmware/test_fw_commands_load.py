@@ -115,7 +115,7 @@ def test_log_erase_busy_until_the_last_sector_erase_finished():
     assert r.app.log.committed > 0
     r.send(r.cmd(3, "log_erase"))
     r.run(1320 * MS)                           # the one sector erase has started (1 s typ)
-    assert not r.app.log.erase_next >= 0 and r.app.log.erasing
+    assert not r.app.log.erase_list and r.app.log.erasing
     r.send(r.cmd(4, "log_read", {"address": 0, "length": 16}) + r.cmd(5, "log_start"))
     r.run(1400 * MS)
     by_req = {a.fields["req_id"]: a for a in r.answers()}
