@@ -31,7 +31,7 @@ from firmware.config import BOARD_REV, FW_VERSION, FirmwareConfig
 from firmware.drivers import adis16100, lis3lv02dq, m25p64, scp1000
 from firmware.flashlog import FlashLog
 from firmware.hal import Hal
-from firmware.wire import MSG_ID, SELFTEST, STATE, STREAM, VERSION, make_encoder
+from firmware.wire import IMU_INVALID, MSG_ID, SELFTEST, STATE, STREAM, VERSION, make_encoder
 
 #: decoder slots (docs/ARCHITECTURE.md netlist)
 SLOT_GYRO = (0, 1, 2)
@@ -49,6 +49,12 @@ _ID_HELLO = MSG_ID["hello"]
 _U16, _U32 = 0xFFFF, 0xFFFFFFFF
 _ADC_FULL = 4095
 RX_RING_BYTES = 1024     # UART1 receive ring in RAM (the 4-deep FIFO is emptied into it)
+_BAD_GX, _BAD_GY, _BAD_GZ = IMU_INVALID["gyro_x"], IMU_INVALID["gyro_y"], IMU_INVALID["gyro_z"]
+_BAD_ACCEL, _BAD_RAIL = IMU_INVALID["accel"], IMU_INVALID["rail_5v"]
+#: the 5 V regulator's tolerance (thesis digest §2: (5 ± 0.05) V), in ADC counts of the 1/2
+#: divider against the 3.3 V reference; outside it the gyro zeros move (thesis eq. 4.26)
+RAIL_5V_LO, RAIL_5V_HI = round(4.95 / 2 / 3.3 * 4096), round(5.05 / 2 / 3.3 * 4096)
+RAIL_REPORT_COUNTS = 16  # ~26 mV: a status goes out at once when the rail moves this much
 ISR_PRIORITY = 2         # UART RX interrupts above the timers' level
 
 
@@ -96,9 +102,12 @@ class BoardFirmware:
         self.log = FlashLog(self.flash)
         # acquisition state
         self.cycle = 0
+        self._gyro_faults = (0, 0, 0)
         self.gyro_temp = [0, 0, 0]
         self.last_imu_us = -1
         self.last_adc_us = -1
+        self.rail_bad = 0             # imu_invalid rail_5v bit while the 5 V rail is off
+        self.rail_reported = -1       # rail_5v counts when the last event status went out
         self.gps_buf = bytearray()
         self.gps_last_rx_us = 0
         self.gps_seen = False
@@ -248,9 +257,18 @@ class BoardFirmware:
             temps[2] = gz.frame(rate_ch)[1]
         else:
             rz = gz.frame(rate_ch)[1]
-        if x == -1 and y == -1 and z == -1:
-            self.n.spi_empty_reads += 1
-        self.send(_ID_IMU, (rx, ry, rz, x, y, z, temps[0], temps[1], temps[2]),
+        bad = self.rail_bad
+        faults = (gx.faults, gy.faults, gz.faults)
+        if faults != self._gyro_faults:       # a frame check failed in this cycle
+            old = self._gyro_faults
+            bad |= ((faults[0] != old[0]) * _BAD_GX | (faults[1] != old[1]) * _BAD_GY
+                    | (faults[2] != old[2]) * _BAD_GZ)
+            self._gyro_faults = faults
+        if x == y == z and (x == -1 or x == 0):
+            bad |= _BAD_ACCEL                 # all ones (MISO undriven) or stuck at zero
+            if x == -1:
+                self.n.spi_empty_reads += 1
+        self.send(_ID_IMU, (rx, ry, rz, x, y, z, temps[0], temps[1], temps[2], bad),
                   t, stream=STREAM["imu"])
 
     def adc_cycle(self) -> None:
@@ -260,10 +278,20 @@ class BoardFirmware:
         my = adc["mag_y"].read_u16() >> 4
         mz = adc["mag_z"].read_u16() >> 4
         dp = adc["pitot"].read_u16() >> 4
+        self._check_rail(adc["rail_5v"].read_u16() >> 4)
         # pitot at 0 counts is the front end's floor (no airspeed, thesis §8.2), not a clip
         if not (0 < mx < _ADC_FULL and 0 < my < _ADC_FULL and 0 < mz < _ADC_FULL) or dp == _ADC_FULL:
             self.n.adc_clips += sum(1 for v in (mx, my, mz) if v == 0 or v == _ADC_FULL) + (dp == _ADC_FULL)
         self.send(_ID_ADC, (mx, my, mz, dp), t, stream=STREAM["adc"])
+
+    def _check_rail(self, counts: int) -> None:
+        """Mark IMU samples while the 5 V rail is outside tolerance; send a status at once when
+        it leaves, returns or moves, so the host learns the rail within one ADC cycle."""
+        self.rail_bad = 0 if RAIL_5V_LO <= counts <= RAIL_5V_HI else _BAD_RAIL
+        last = self.rail_reported
+        if (self.rail_bad or last >= 0) and abs(counts - last) >= RAIL_REPORT_COUNTS:
+            self.rail_reported = counts if self.rail_bad else -1
+            self.send_status(telemetry=True)
 
     def housekeeping(self) -> None:
         now = self.clock.ticks_us()

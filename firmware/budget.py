@@ -47,8 +47,8 @@ def spi_time_us(words: int, bits_per_word: int, transactions: int) -> float:
 IMU_CYCLE_US = spi_time_us(4, 16, 4) + spi_time_us(7, 8, 1)
 #: one SCP1000 read: 8 bytes in 3 transactions
 PRESSURE_READ_US = spi_time_us(8, 8, 3)
-#: one ADC cycle: mag x/y/z + pitot
-ADC_CYCLE_US = 4 * ADC_CONVERSION_US
+#: one ADC cycle: mag x/y/z + pitot + the 5 V rail (its tolerance check)
+ADC_CYCLE_US = 5 * ADC_CONVERSION_US
 
 
 @dataclass(frozen=True, slots=True)

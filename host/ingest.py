@@ -16,6 +16,12 @@ Hot path: the pipeline's decoder hands ``imu_raw``, ``adc_raw`` and ``air_data``
 plain tuples ``(version, msg_id, seq, t_us, *fields)`` (codec ``Decoder(tuples_for=TUPLE_IDS)``)
 to :meth:`Ingest.on_events`; a Frame of them (the live link reader, tests) is turned into the
 same tuple, so both give the same samples.
+
+Health (host/health.py): every IMU sample passes :class:`~host.health.ImuHealth` (``ingest.health``)
+before the sink: invalid or implausible axes are held at their last good value, the 5 V rail's
+effect on the gyro zeros is compensated from the status frames, link gaps are bridged at the
+nominal rate; magnetometer and pitot samples at the ADC's 0 or full scale are dropped (counted in
+``clipped``: a clipped reading says only that the true value is beyond it).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from typing import Any, Callable, Iterable, Protocol
 import numpy as np
 
 from host.gps_ingest import GpsIngest
+from host.health import ImuHealth
 from host.samples import (BaroSample, GpsFix, ImuSample, MagSample, PitotSample, Pseudoranges,
                           fast_constructor)
 from protocol_spec.codec import Frame, frame_of_tuple
@@ -43,7 +50,7 @@ DEG2RAD = math.pi / 180.0
 #: the tuple messages' fields in wire order (the handlers unpack them so; checked against the spec)
 TUPLE_FIELDS: dict[str, tuple[str, ...]] = {
     "imu_raw": ("gyro_x_raw", "gyro_y_raw", "gyro_z_raw", "accel_x_raw", "accel_y_raw",
-                "accel_z_raw", "gyro_x_temp_raw", "gyro_y_temp_raw", "gyro_z_temp_raw"),
+                "accel_z_raw", "gyro_x_temp_raw", "gyro_y_temp_raw", "gyro_z_temp_raw", "invalid"),
     "adc_raw": ("mag_x_adc", "mag_y_adc", "mag_z_adc", "diff_pressure_adc"),
     "air_data": ("pressure_raw", "pressure_temp_raw"),
 }
@@ -200,6 +207,7 @@ class Ingest:
         self.last_hello: dict[str, Any] | None = None
         self.bad_frames = 0
         self.board_resets = 0
+        self.clipped = {"mag": 0, "pitot": 0}
         cal = self.calibration
         imu = field_scales("imu_raw")
         adc = field_scales("adc_raw")
@@ -210,6 +218,8 @@ class Ingest:
         accel = [self._fold(imu[f"accel_{ax}_raw"], cal.accel_offset_mps2[i],
                             cal.accel_scale[i], 1.0) for i, ax in enumerate("xyz")]
         self._imu_ab = tuple(v for ab in gyro + accel for v in ab)     # gx a, gx b, gy a, ...
+        self.health = ImuHealth(self._emit_imu, gyro_dps_per_lsb=imu["gyro_x_raw"][0],
+                                degraded=getattr(sink, "set_imu_degraded", None))
         self._temp = [imu[f"gyro_{ax}_temp_raw"] for ax in "xyz"]
         self._temp_raw: tuple[int, int, int] | None = None
         self._temp_c: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -259,6 +269,7 @@ class Ingest:
         if name == "hello" and last is not None and raw < last and getattr(ev, "seq", 1) == 0:
             # the board rebooted: its clock restarted; keep the host's time base monotonic
             self.board_resets += 1
+            self.health.board_reset()
             clock._last_raw, clock._last_us = raw, clock._last_us + RESET_GAP_US
             last = raw
         if last is not None and 0 <= raw - last < HALF_WRAP_US:     # fast path: in order
@@ -329,7 +340,7 @@ class Ingest:
 
     # the tuple messages: v = (version, msg_id, seq, t_us, *TUPLE_FIELDS[name])
     def _on_imu(self, t_s: float, v: tuple) -> None:
-        _, _, _, _, gx, gy, gz, ax, ay, az, tx, ty, tz = v
+        _, _, _, _, gx, gy, gz, ax, ay, az, tx, ty, tz, bad = v
         traw = (tx, ty, tz)
         if traw != self._temp_raw:          # temperatures change slowly (round-robin): reuse
             (txa, txb), (tya, tyb), (tza, tzb) = self._temp
@@ -337,20 +348,28 @@ class Ingest:
             self._temp_c = (txa * tx + txb, tya * ty + tyb, tza * tz + tzb)
         gxa, gxb, gya, gyb, gza, gzb, axa, axb, aya, ayb, aza, azb = self._imu_ab
         self.last_t_s = t_s
-        self.sink.on_imu(_new_imu(t_s, (gxa * gx + gxb, gya * gy + gyb, gza * gz + gzb),
-                                  (axa * ax + axb, aya * ay + ayb, aza * az + azb),
-                                  self._temp_c))
+        self.health.imu(t_s, (gx, gy, gz), (gxa * gx + gxb, gya * gy + gyb, gza * gz + gzb),
+                        (ax, ay, az), (axa * ax + axb, aya * ay + ayb, aza * az + azb), bad)
+
+    def _emit_imu(self, t_s: float, gyro: tuple, accel: tuple) -> None:
+        self.sink.on_imu(_new_imu(t_s, gyro, accel, self._temp_c))
 
     def _on_adc(self, t_s: float, v: tuple) -> None:
         _, _, _, _, mx, my, mz, dp = v
-        mxa, mxb, mya, myb, mza, mzb = self._mag_ab
-        h = (mxa * mx + mxb, mya * my + myb, mza * mz + mzb)
-        if not self._mag_identity:
-            h = tuple((self._mag_m @ (np.array(h) - self._mag_h)).tolist())
         sink = self.sink
-        sink.on_mag(_new_mag(t_s, h))
-        pa, pb = self._pitot
-        sink.on_pitot(_new_pitot(t_s, pa * dp + pb))
+        if 0 < mx < 4095 and 0 < my < 4095 and 0 < mz < 4095:
+            mxa, mxb, mya, myb, mza, mzb = self._mag_ab
+            h = (mxa * mx + mxb, mya * my + myb, mza * mz + mzb)
+            if not self._mag_identity:
+                h = tuple((self._mag_m @ (np.array(h) - self._mag_h)).tolist())
+            sink.on_mag(_new_mag(t_s, h))
+        else:
+            self.clipped["mag"] += 1
+        if dp < 4095:                       # 0 is the front end's floor (no airspeed), not a clip
+            pa, pb = self._pitot
+            sink.on_pitot(_new_pitot(t_s, pa * dp + pb))
+        else:
+            self.clipped["pitot"] += 1
 
     def _on_air(self, t_s: float, v: tuple) -> None:
         _, _, _, _, p_raw, t_raw = v
@@ -370,6 +389,7 @@ class Ingest:
 
     def _on_status(self, t_s: float, f: dict[str, Any]) -> None:
         self.last_status = dict(f)
+        self.health.on_status(t_s, f)
 
     def _on_hello(self, t_s: float, f: dict[str, Any]) -> None:
         self.last_hello = dict(f)

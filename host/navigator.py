@@ -162,6 +162,7 @@ class Navigator:
                          "gps_rejected": 0, "gps_stale": 0, "gps_resets": 0, "mag": 0, "baro": 0,
                          "pitot": 0, "pvt": 0, "heading_alignments": 0}
         self._consec_rejects = 0
+        self._imu_degraded: tuple[float, float] | None = None   # host.health's extra Q
         self._gps_log: list[tuple[float, float, int]] = []   # (t, nis, accepted 1/0)
         # aux sensors
         self._heading_mag_deg = math.nan
@@ -195,6 +196,13 @@ class Navigator:
         self.baro_bias_m = math.nan         # NaN: baro aiding not (yet) running
 
     # ---- inputs -----------------------------------------------------------------------------
+    def set_imu_degraded(self, accel_sigma_mps2: float | None, gyro_sigma_rps: float = 0.0) -> None:
+        """Hook for host.health: while IMU samples are substituted (held), add the uncertainty
+        of the unknown motion to the process noise (σ² per second on δv and on the attitude),
+        so GPS updates weigh more; None ends it."""
+        self._imu_degraded = (None if accel_sigma_mps2 is None
+                              else (accel_sigma_mps2 ** 2, gyro_sigma_rps ** 2))
+
     def on_imu(self, s: ImuSample) -> None:
         t = s.t_s
         last = self._last_imu_t
@@ -353,6 +361,10 @@ class Navigator:
             a_kin = math.sqrt((fx + gx) ** 2 + (fy + gy) ** 2 + (fz + gz) ** 2)
             v_up = float(self._up_e() @ self.vel) if self._baro_on else 0.0
             qd = ekf.process_noise(c_mid, phi_b / tt, tt, self.model, a_kin, v_up)
+            if self._imu_degraded is not None:
+                qa, qg = self._imu_degraded
+                qd[(3, 4, 5), (3, 4, 5)] += qa * tt
+                qd[(6, 7, 8), (6, 7, 8)] += qg * tt
             self._model_inputs = (c_mid, f_e, tt, phi_b / tt, a_kin, v_up)
             self.p = ekf.predict(self.p, phi, qd)
             if self._nhc_r is not None and self.heading_aligned and row % self._nhc_every == 0:

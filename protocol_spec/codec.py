@@ -251,7 +251,11 @@ class Encoder:
         try:
             content = _content(m, self.seq, t_us, values, self.version)
         except (struct.error, TypeError, OverflowError) as exc:
-            raise ValueError(f"message {m.name}: {exc}") from None
+            short = m.short_sizes and len(values) < len(m.names) and \
+                m.fixed_fields[len(values)].appended if isinstance(values, tuple) else False
+            if not short:                 # appended fields left out: they encode as 0
+                raise ValueError(f"message {m.name}: {exc}") from None
+            return self.encode_id(msg_id, values + (0,) * (len(m.names) - len(values)), t_us)
         crc = crc16(content)
         self.seq = (self.seq + 1) & 0xFFFF
         self.frames += 1

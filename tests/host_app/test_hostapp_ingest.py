@@ -57,14 +57,14 @@ def test_imu_si_values() -> None:
 
 
 def test_adc_and_air_si_values() -> None:
-    nav, _ = _run([("adc_raw", dict(mag_x_adc=2048, mag_y_adc=4095, mag_z_adc=0,
-                                    diff_pressure_adc=4095), 0),
+    nav, _ = _run([("adc_raw", dict(mag_x_adc=2048, mag_y_adc=4094, mag_z_adc=1,
+                                    diff_pressure_adc=4094), 0),
                    ("air_data", dict(pressure_raw=405000, pressure_temp_raw=500), 10)])
     h = nav.mag[0].field_b_apm
     # V = counts*3.3/4096; H = (V - 1.65) * 22000/680 (thesis 7.3.1)
-    expect = [(c * 3.3 / 4096 - 1.65) * 22000 / 680 for c in (2048, 4095, 0)]
+    expect = [(c * 3.3 / 4096 - 1.65) * 22000 / 680 for c in (2048, 4094, 1)]
     np.testing.assert_allclose(h, expect, rtol=1e-9, atol=1e-9)
-    assert nav.pitot[0].diff_pressure_pa == pytest.approx(4095 * 3.3 / 4096 / 2.64 * 1000, rel=1e-9)
+    assert nav.pitot[0].diff_pressure_pa == pytest.approx(4094 * 3.3 / 4096 / 2.64 * 1000, rel=1e-9)
     sc, off = field_scales("adc_raw")["mag_x_adc"]
     assert h[0] == sc * 2048 + off
     assert nav.baro[0].pressure_pa == pytest.approx(101250.0)

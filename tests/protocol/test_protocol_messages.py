@@ -15,7 +15,8 @@ from protocol_spec.messages import (
 
 
 def test_layouts():
-    assert MESSAGES_BY_NAME["imu_raw"].fixed_size == 18
+    assert MESSAGES_BY_NAME["imu_raw"].fixed_size == 18 + 1        # + the appended invalid flags
+    assert MESSAGES_BY_NAME["imu_raw"].short_sizes == (18,)
     assert MESSAGES_BY_NAME["status"].fixed_size == 38 + 4      # + two appended u16 counters
     assert MESSAGES_BY_NAME["status"].short_sizes == (38, 40)
     assert MESSAGES_BY_NAME["gps_bytes"].max_bytes == MAX_PAYLOAD_BYTES
@@ -84,7 +85,7 @@ def test_enums_and_flags():
     assert enum_name("error", 99) is None
     mask = flag_mask("streams", ["imu", "gps"])
     assert mask == 0b1001 and flag_names("streams", mask) == ["imu", "gps"]
-    assert set(FLAGS) == {"selftest", "streams", "state"}
+    assert set(FLAGS) == {"selftest", "streams", "state", "imu_invalid"}
 
 
 @given(st.binary(max_size=30))
