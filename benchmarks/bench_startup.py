@@ -6,8 +6,8 @@ and the peak memory must not depend on how long the scenario is. Scenarios: the 
 Each figure is measured by launching the real CLI as a subprocess:
 
 1. first frame: wall time from launch until the first byte appears in the ``--link file:`` output
-   (``--speed max``, truth written), median of ``--repeats`` launches, alternating scenarios so
-   that the machine's load hits both alike. Targets: 1 h / 10 min <= 1.3, 1 h <= 1.5 s.
+   (``--speed max``, truth written), and the emulator's CPU time by then (/proc), median of
+   ``--repeats`` launches, alternating scenarios so that the machine's load hits both alike. Targets: 1 h / 10 min <= 1.3, 1 h <= 1.5 s.
 2. full runs (``--speed max``, thesis grade and GPS, truth written): wall time from launch to
    exit (virtual / wall = the end-to-end speed; target >= 100x), the process's CPU time (user +
    sys: on a loaded machine, what the wall time would be on an idle one) and peak RSS
@@ -57,7 +57,17 @@ def write_long_drive(path: Path, repeats: int = 6) -> float:
     return float(sum(s["duration_s"] for s in data["segment"]))
 
 
-def first_frame_s(scenario: str, work: Path, timeout_s: float = 60.0) -> float:
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a running process (/proc/PID/stat), s."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def first_frame_s(scenario: str, work: Path, timeout_s: float = 60.0) -> tuple[float, float]:
+    """(wall s, CPU s of the emulator) from launch to the first byte of its output."""
     out = work / "first.bin"
     out.unlink(missing_ok=True)
     cmd = _insboard() + ["emulate", "--scenario", scenario, "--speed", "max", "--link", f"file:{out}",
@@ -68,7 +78,7 @@ def first_frame_s(scenario: str, work: Path, timeout_s: float = 60.0) -> float:
         while True:
             try:
                 if out.stat().st_size > 0:
-                    return time.perf_counter() - t0
+                    return time.perf_counter() - t0, _cpu_s(proc.pid)
             except FileNotFoundError:
                 pass
             if proc.poll() is not None:
@@ -157,15 +167,17 @@ def main() -> int:
         long_path = work / "drive-1h.toml"
         long_s = write_long_drive(long_path)
         scen = {"10 min": ("drive", 600.0), "1 h": (str(long_path), long_s)}
-        ff: dict[str, list[float]] = {k: [] for k in scen}
+        ff: dict[str, list[tuple[float, float]]] = {k: [] for k in scen}
         for _ in range(args.repeats):
             for k, (name, _dur) in scen.items():
                 ff[k].append(first_frame_s(name, work))
-        med = {k: statistics.median(v) for k, v in ff.items()}
+        med = {k: statistics.median(w for w, _ in v) for k, v in ff.items()}
+        cpu = {k: statistics.median(c for _, c in v) for k, v in ff.items()}
         for k, v in ff.items():
-            print(f"first frame {k:>6}: median {med[k]:.3f} s  (runs {', '.join(f'{x:.3f}' for x in v)})")
+            print(f"first frame {k:>6}: median {med[k]:.3f} s wall, {cpu[k]:.2f} s CPU  "
+                  f"(runs {', '.join(f'{w:.3f}' for w, _ in v)})")
         print(f"first frame 1 h / 10 min = {med['1 h'] / med['10 min']:.2f}  (target <= 1.3; "
-              f"1 h {med['1 h']:.2f} s, target <= 1.5 s)")
+              f"1 h {med['1 h']:.2f} s wall, {cpu['1 h']:.2f} s CPU, target <= 1.5 s)")
         if not args.no_full:
             res = {k: full_run(name, dur, work) for k, (name, dur) in scen.items()}
             for k, r in res.items():
