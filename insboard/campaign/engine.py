@@ -80,7 +80,7 @@ def start_engine(workers: int | None, scheduler: str | None) -> Engine:
         return Engine(client, None, f"scheduler {scheduler} ({n} workers)", n)
     n = workers or default_workers()
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=None, silence_logs=logging.CRITICAL)
     return Engine(Client(cluster), cluster, f"LocalCluster ({n} workers)", n)
 
 

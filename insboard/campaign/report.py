@@ -98,12 +98,13 @@ def write_report(path: Path, summary: Mapping[str, Any], plots: Mapping[str, Map
              "| ANEES | band | in band |", "|---|---|---|---|---|---|---|---|"]
     for c in summary["cells"]:
         band = c.get("anees_band") or [None, None]
+        band_txt = f"{_f(band[0])}–{_f(band[1])}" if band[0] is not None else "–"
         share = c.get("anees_in_band_share")
         lines.append(
             f"| {c['cell']} | {_label(c)} | {c['n']} ({c['n_failed']}) | "
             f"{_fig(c, 'estimate_mean_m', 'mean')} / {_fig(c, 'estimate_mean_m', 'p95')} | "
             f"{_fig(c, 'smoothed_mean_m', 'mean')} / {_fig(c, 'smoothed_mean_m', 'p95')} | "
-            f"{_f(c.get('anees'))} | {_f(band[0])}–{_f(band[1])} | "
+            f"{_f(c.get('anees'))} | {band_txt} | "
             f"{_f(100 * share, 1) + ' %' if isinstance(share, float) else '–'} |")
     lines += ["", "## Plots", ""]
     for cid, ps in plots.items():

@@ -1,5 +1,10 @@
-"""End to end on a real LocalCluster with real rehearsals (short durations; marked slow):
-failed runs are rows, an interrupt stops everything at once."""
+"""End to end on real Dask clusters with real rehearsals (short durations; marked slow).
+
+Acceptance of issue 14: a 4-run campaign gives identical ``estimate_mean_m`` per seed on a
+LocalCluster and on a real ``dask scheduler`` + ``dask worker --nworkers 2`` on 127.0.0.1, and
+the seed-3 row equals a standalone ``insboard rehearse --seed 3`` with the same options (to
+1e-9). Also: failed runs are rows, an interrupt stops everything at once.
+"""
 
 from __future__ import annotations
 

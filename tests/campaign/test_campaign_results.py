@@ -90,3 +90,22 @@ def test_read_scored_and_thin(tmp_path):
     assert math.isnan(s["nees_pos"][0]) and s["nees_pos"][1] == 3.5
     assert s["converged"].tolist() == [False, True, False]
     assert thin(s["t_s"], s["err_m"], 1.0).tolist() == [2.5, 4.0]
+
+
+def test_report_and_plots_from_synthetic_cells(tmp_path):
+    from insboard.campaign.report import write_cell_plots, write_report
+
+    rows = _rows()
+    cells = {c.index: CellStats(c) for c in grid.cells(CAMPAIGN)}
+    steps = np.arange(50)
+    for k, r in enumerate((rows[0], rows[1])):
+        cells[0].add(r, RunNees(steps, np.full(50, 2.0 + k), 5), np.linspace(0.5, 3.0, 50))
+    cells[1].add(rows[2])
+    doc = summary_doc("r", "r.toml", list(cells.values()), 4, {"engine": "test", "wall_s": 1.0})
+    plots = {s.cell.cell_id: write_cell_plots(tmp_path / "plots", s) for s in cells.values()}
+    assert sorted(p.name for p in plots["c000"].values()) == ["c000_anees.png", "c000_errors.png"]
+    assert all(p.stat().st_size > 1000 for p in plots["c000"].values())
+    text = write_report(tmp_path / "report.md", doc, plots,
+                        [(rows[1].run.run_id, rows[1].error, rows[1].command)]).read_text()
+    assert "| c000 | drive, grade thesis, GPS thesis | 1 (1) | 0.333 / 0.333 |" in text
+    assert "plots/c000_anees.png" in text and "timeout after 1 s" in text

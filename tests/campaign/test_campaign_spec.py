@@ -184,3 +184,11 @@ def test_property_any_value_is_accepted_or_a_campaign_error(key, value):
         assert "\n" not in str(exc)
     else:
         assert len(grid.runs(c)) >= 1
+
+
+def test_capabilities_are_read_from_rehearses_own_parser():
+    from insboard.campaign.capabilities import check_rehearse_args, has_option
+
+    assert has_option("--seed") and has_option("--no-baro") and not has_option("--no-such")
+    assert check_rehearse_args(["--no-baro"]) is None
+    assert "--speed" in (check_rehearse_args(["--speed", "fast"]) or "")
