@@ -60,6 +60,74 @@ def _stop(p: subprocess.Popen) -> None:
             p.wait(5)
 
 
+def _has_host_cmd() -> bool:
+    from insboard.campaign.capabilities import has_option
+
+    return has_option("--host-cmd")
+
+
+@pytest.mark.skipif(not _has_host_cmd(), reason="needs issue 10's rehearse (estimate_* keys, scored.csv; "
+                    "it comes with --host-cmd): not on main yet")
+def test_local_cluster_equals_dask_scheduler_and_standalone_rehearse(tmp_path):
+    rc, log = _campaign(tmp_path, "local", "--workers", "2")
+    assert rc == 0, log
+    local = _rows(tmp_path / "local" / "runs.csv")
+    assert sorted(local) == ["1", "2", "3", "4"]
+    assert all(r["status"] == "ok" for r in local.values()), log
+
+    sched_file = tmp_path / "scheduler.json"
+    sched = _start(_dask_cli() + ["scheduler", "--host", "127.0.0.1", "--port", "0",
+                                  "--no-dashboard", "--scheduler-file", str(sched_file)],
+                   tmp_path / "scheduler.log")
+    worker = None
+    try:
+        t_end = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < t_end:
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        worker = _start(_dask_cli() + ["worker", "--scheduler-file", str(sched_file),
+                                       "--nworkers", "2", "--nthreads", "1", "--host",
+                                       "127.0.0.1", "--no-dashboard"], tmp_path / "worker.log")
+        from distributed import Client
+
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        rc, log = _campaign(tmp_path, "remote", "--scheduler", address)
+        assert rc == 0, log
+        summary = json.loads((tmp_path / "remote" / "summary.json").read_text())
+        assert "scheduler tcp://127.0.0.1" in summary["engine"] and summary["n_ok"] == 4
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                _stop(p)
+    remote = _rows(tmp_path / "remote" / "runs.csv")
+    for seed in "1234":
+        assert local[seed]["estimate_mean_m"] != ""
+        assert float(local[seed]["estimate_mean_m"]) == float(remote[seed]["estimate_mean_m"])
+    assert len({local[s]["estimate_mean_m"] for s in "1234"}) == 4   # the seeds do differ
+
+    # the seed-3 row against a standalone rehearsal with the same options
+    row = local["3"]
+    p = subprocess.run([sys.executable, "-m", "insboard.cli", "rehearse", "--scenario", "drive",
+                        "--grade", "thesis", "--gps-preset", "thesis", "--seed", "3",
+                        "--duration", str(DURATION_S), "--out", str(tmp_path / "alone"),
+                        "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    alone = json.loads((tmp_path / "alone" / "metrics.json").read_text())
+    # timing figures differ between any two runs: wall-clock times, and board_s (the span from the
+    # end of the host's first read batch, whose size depends on scheduling, to the last frame)
+    timing = ("wall_s", "host_wall_s", "board_s")
+    compared = 0
+    for key, value in alone.items():
+        if isinstance(value, float) and key not in timing and row.get(key):
+            assert float(row[key]) == pytest.approx(value, abs=1e-9, rel=0), key
+            compared += 1
+    assert compared > 20 and "estimate_mean_m" in alone
+    assert row["command"].startswith("insboard rehearse --scenario drive")
+    assert "--seed 3" in row["command"]
+
+
 def test_failed_runs_are_rows_not_a_lost_campaign(tmp_path):
     text = CAMPAIGN.replace("runs = 4", "seeds = [5, 6]")
     rc, log = _campaign(tmp_path, "o", "--workers", "2", "--timeout", "1", text=text)
