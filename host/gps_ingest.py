@@ -15,8 +15,10 @@ that fixes the offset UTC − board time, and later epochs take the PPS nearest 
 edge (within 0.2 s). Without a matching pulse ``t_s`` is the reception time of the epoch's first
 chunk (``epochs_without_pps`` counts those).
 
-Position preference: UBX NAV-SOL (ECEF cm, cm/s, pAcc, sAcc), else GGA (+ RMC/VTG speed and
-course, vertical velocity 0). GSA/GSV are never parsed, and once the stream has carried a
+Position preference: UBX NAV-SOL (ECEF cm, cm/s, pAcc, sAcc, pDOP), else GGA (+ RMC/VTG speed and
+course, vertical velocity 0). NMEA GST (the receiver's per-axis 1-σ latitude, longitude and
+altitude error estimates) gives ``GpsFix.sigma_ned_m`` with either; without NAV-SOL its 3-D
+root-sum-square is the fix's ``pos_acc_m``. GSA/GSV are never parsed, and once the stream has carried a
 NAV-SOL, RMC and VTG are not parsed either (their content is in NAV-SOL; this halves the
 parsing cost); GGA still is (HDOP, MSL height + geoid separation).
 
@@ -49,7 +51,7 @@ MAX_BUFFER_BYTES = 16384
 PPS_MATCH_S = 0.2
 FIRST_PAIR_WINDOW_S = 1.0
 TIMED = ("GGA", "RMC", "NAV-SOL", "RXM-RAW")
-USED = ("GGA", "RMC", "VTG", "NAV-SOL", "RXM-RAW", "INSV")
+USED = ("GGA", "RMC", "VTG", "GST", "NAV-SOL", "RXM-RAW", "INSV")
 #: the project's proprietary ``$PINSV,prn,x,y,z,vx,vy,vz`` satellite state (docs/gps.md)
 PINSV_DEF = {"INSV": {"svid": "IN", "ecefX": "DE", "ecefY": "DE", "ecefZ": "DE",
                       "ecefVX": "DE", "ecefVY": "DE", "ecefVZ": "DE"}}
@@ -334,6 +336,7 @@ class GpsIngest:
 
     def _build(self, ep: _Epoch, t_s: float) -> GpsFix:
         gga, rmc, vtg, sol = (ep.msgs.get(k) for k in ("GGA", "RMC", "VTG", "NAV-SOL"))
+        sig = self._gst_sigmas(ep.msgs.get("GST"))
         lat = lon = alt = hdop = None
         num_sv = 0
         nmea_fix = False
@@ -358,14 +361,26 @@ class GpsIngest:
                           vel_e_mps=vel if has_fix else None, lat_deg=lat, lon_deg=lon,
                           alt_m=alt, num_sv=int(_num(sol.numSV) or num_sv),
                           hdop=hdop, pos_acc_m=float(sol.pAcc) * 0.01,
-                          vel_acc_mps=float(sol.sAcc) * 0.01, source="ubx")
+                          vel_acc_mps=float(sol.sAcc) * 0.01, source="ubx", sigma_ned_m=sig,
+                          pdop=_num(getattr(sol, "pDOP", None)))
         pos = vel = None
         if nmea_fix and alt is not None:
             pos = np.array(pymap3d.geodetic2ecef(lat, lon, alt), dtype=float)
             vel = self._nmea_velocity(lat, lon, rmc, vtg)
         return GpsFix(t_s=t_s, utc=utc, has_fix=pos is not None, pos_e_m=pos, vel_e_mps=vel,
                       lat_deg=lat, lon_deg=lon, alt_m=alt, num_sv=num_sv, hdop=hdop,
-                      pos_acc_m=None, vel_acc_mps=None, source="nmea")
+                      pos_acc_m=None if sig is None else math.sqrt(sum(x * x for x in sig)),
+                      vel_acc_mps=None, source="nmea", sigma_ned_m=sig)
+
+    @staticmethod
+    def _gst_sigmas(gst: Any) -> tuple[float, float, float] | None:
+        """GST's (σ_lat, σ_lon, σ_alt) [m] when all three are given and positive."""
+        if gst is None:
+            return None
+        v = [_num(getattr(gst, k, None)) for k in ("stdLat", "stdLong", "stdAlt")]
+        if any(x is None or not x > 0 for x in v):
+            return None
+        return (v[0], v[1], v[2])
 
     @staticmethod
     def _nmea_velocity(lat: float, lon: float, rmc: Any, vtg: Any) -> np.ndarray | None:

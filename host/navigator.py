@@ -41,6 +41,7 @@ from host.estimators.ahrs import Ahrs, tilt_from_accel
 from host.estimators.compass import (CompassCalibration, decimal_year, declination_deg,
                                      tilted_heading_deg)
 from host.estimators.ekf import ATT, BA, BG, I_BB, POS, VEL
+from host.estimators.gps_noise import FixNoise, fix_noise
 from host.estimators.ins import ImuAccumulator, mechanise, orthonormalise, rotvec_to_mat
 from host.estimators.model import EstimationModel
 from host.estimators.pvt import solve_position
@@ -496,14 +497,15 @@ class Navigator:
         return math.nan, math.nan
 
     def _fix_sigmas(self, fix: GpsFix) -> tuple[float, float]:
-        m = self.model
-        sp, sv = m.gps_pos_sigma_m, m.gps_vel_sigma_mps
-        if m.use_receiver_accuracy or fix.source == "pvt":
-            if fix.pos_acc_m is not None and fix.pos_acc_m > 0:
-                sp = fix.pos_acc_m / math.sqrt(3.0)
-            if fix.vel_acc_mps is not None and fix.vel_acc_mps > 0:
-                sv = fix.vel_acc_mps / math.sqrt(3.0)
-        return sp, sv
+        n = self._fix_noise(fix)
+        return n.pos_sigma_m, n.vel_sigma_mps
+
+    def _fix_noise(self, fix: GpsFix) -> FixNoise:
+        c_ne = None
+        if fix.sigma_ned_m is not None and self.model.use_receiver_accuracy:
+            c_ne = self._mat_ne() if self.pos is not None else mat_ne(
+                *ecef_to_geodetic(np.asarray(fix.pos_e_m, float))[:2])
+        return fix_noise(self.model, fix, c_ne)
 
     def _initialise(self, fix: GpsFix) -> None:
         if len(self._align) < 10 or self._last_imu_t is None:
@@ -593,13 +595,15 @@ class Navigator:
         j = min(range(len(ring)), key=lambda i: abs(ring[i].t_s - fix.t_s))
         blk = ring[j]
         dt0 = fix.t_s - blk.t_s
-        sp, sv = self._fix_sigmas(fix)
+        noise = self._fix_noise(fix)
+        sp, sv = noise.pos_sigma_m, noise.vel_sigma_mps
+        r_pos = noise.r_pos_e_m2
         has_vel = fix.vel_e_mps is not None and np.isfinite(fix.vel_e_mps).all()
         z_pos = np.asarray(fix.pos_e_m, float)
         y_pos = blk.pos + blk.vel * dt0 - z_pos
         gate = self.model.gate_sigma
         h_pos = ekf.gps_measurement(dt0, True, False)
-        s_pos = np.diag(h_pos @ blk.p @ h_pos.T) + sp * sp
+        s_pos = np.diag(h_pos @ blk.p @ h_pos.T) + (sp * sp if r_pos is None else np.diag(r_pos))
         pos_ok = bool(np.all(y_pos * y_pos <= gate * gate * s_pos))
         vel_ok = False
         if has_vel:
@@ -630,7 +634,10 @@ class Navigator:
             rs = [sp * sp] * 3 + [sv * sv] * len(rows)
         else:
             y, hm, rs = y_pos, h_pos, [sp * sp] * 3
-        dx, p_post, nis = ekf.update(blk.p, y, hm, np.diag(rs))
+        rm = np.diag(rs)
+        if r_pos is not None:
+            rm[:3, :3] = r_pos
+        dx, p_post, nis = ekf.update(blk.p, y, hm, rm)
         self.counters["gps_updates"] += 1
         self._gps_log.append((fix.t_s, nis, 1))
         # apply at block j, then carry the correction forward through the later blocks

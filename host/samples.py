@@ -66,6 +66,9 @@ class GpsFix:
     pos_acc_m: float | None             # receiver's own accuracy estimate (UBX pAcc), if any
     vel_acc_mps: float | None           # UBX sAcc, if any
     source: str                         # "ubx" | "nmea"
+    # receiver's per-axis 1-σ position estimate, local (N, E, D) [m] (NMEA GST), if any
+    sigma_ned_m: tuple[float, float, float] | None = None
+    pdop: float | None = None           # UBX NAV-SOL pDOP, if any
 
 
 @dataclass(frozen=True, slots=True)

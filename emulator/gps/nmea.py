@@ -1,4 +1,4 @@
-"""NMEA 0183 (v2.3 field layout) sentence builders: GGA, RMC, VTG, GSA, GSV and the
+"""NMEA 0183 (v2.3 field layout) sentence builders: GGA, RMC, VTG, GSA, GSV, GST and the
 project's proprietary ``$PINSV`` satellite-state sentence.
 
 Sentences are built as strings (they are verified against pynmeagps in the tests; building
@@ -109,6 +109,22 @@ def gsv(talker: str, sats: Sequence[tuple[int, float, float, int | None]]) -> li
             parts.append(f"{prn:02d},{max(0, round(el)):02d},{round(az) % 360:03d},{snr}")
         out.append(sentence(",".join(parts)))
     return out
+
+
+def gst(talker: str, utc: datetime, range_rms_m: float | None,
+        ellipse: tuple[float, float, float] | None,
+        sigma_ned_m: tuple[float, float, float] | None) -> bytes:
+    """GST, pseudorange error statistics: RMS of the fix's range residuals, the horizontal error
+    ellipse (1-σ semi-major, semi-minor [m], orientation [deg from true north]) and the 1-σ
+    latitude, longitude and altitude errors [m] (the receiver's own estimates). Without a fix
+    the numeric fields are empty."""
+    if sigma_ned_m is None or ellipse is None:
+        return sentence(f"{talker}GST,{_time(utc)},,,,,,,")
+    rms = "" if range_rms_m is None else f"{min(range_rms_m, 999.9):.2f}"
+    smaj, smin, ori = (min(v, 9999.9) for v in ellipse)
+    sn, se, sd = (min(v, 9999.9) for v in sigma_ned_m)
+    return sentence(f"{talker}GST,{_time(utc)},{rms},{smaj:.2f},{smin:.2f},{ori:.1f},"
+                    f"{sn:.2f},{se:.2f},{sd:.2f}")
 
 
 def pinsv(prn: int, pos_e_m: Sequence[float], vel_e_mps: Sequence[float]) -> bytes:

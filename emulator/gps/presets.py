@@ -12,10 +12,11 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from emulator.gps.accuracy import AccuracyConfig
 from emulator.named_files import read_toml
 
 PRESET_DIR = Path(__file__).with_name("presets")
-NMEA_SENTENCES = ("GGA", "RMC", "VTG", "GSA", "GSV")
+NMEA_SENTENCES = ("GGA", "RMC", "VTG", "GSA", "GSV", "GST")
 UBX_MESSAGES = ("NAV-SOL", "NAV-POSECEF", "NAV-VELECEF", "RXM-RAW")
 
 
@@ -82,12 +83,13 @@ class GpsPreset:
     measurements: MeasurementConfig = field(default_factory=MeasurementConfig)
     solution: SolutionErrorConfig = field(default_factory=SolutionErrorConfig)
     acquisition: AcquisitionConfig = field(default_factory=AcquisitionConfig)
+    accuracy: AccuracyConfig = field(default_factory=AccuracyConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
 
 
 _SECTIONS = {"constellation": ConstellationConfig, "measurements": MeasurementConfig,
              "solution": SolutionErrorConfig, "acquisition": AcquisitionConfig,
-             "output": OutputConfig}
+             "accuracy": AccuracyConfig, "output": OutputConfig}
 
 
 def preset_names() -> list[str]:
@@ -172,6 +174,14 @@ def validate(p: GpsPreset) -> None:
     a = p.acquisition
     if not (0 <= a.ttff_s and 0 <= a.reacquire_min_s <= a.reacquire_max_s):
         raise PresetError("acquisition: need ttff_s >= 0 and 0 <= reacquire_min_s <= reacquire_max_s")
+    acc = p.accuracy
+    for k, hi in (("condition_sigma", 2.0), ("report_noise", 2.0), ("condition_tau_s", 1e6),
+                  ("report_tau_s", 1e6)):
+        v = getattr(acc, k)
+        if not (math.isfinite(v) and 0.0 <= v <= hi):
+            raise PresetError(f"accuracy.{k} must be in [0, {hi:g}]")
+    if not (math.isfinite(acc.report_scale) and 0.1 <= acc.report_scale <= 10.0):
+        raise PresetError("accuracy.report_scale must be in [0.1, 10]")
     o = p.output
     if len(o.talker) != 2 or not o.talker.isalpha() or not o.talker.isupper():
         raise PresetError("output.talker must be two capital letters, e.g. GP")

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from emulator.gps import nmea, ubx
+from emulator.gps.accuracy import AccuracyModel, ReportedAccuracy, error_ellipse
 from emulator.gps.api import GpsEpoch
 from emulator.gps.constellation import C_MPS, WalkerConstellation, elevation_azimuth_deg, enu_matrix, signal_geometry
 from emulator.gps.errors import GaussMarkov, NormalBlocks, ReceiverClock, iono_delay_m, tropo_delay_m
@@ -108,6 +109,7 @@ class GpsReceiverModel:
                                     init.standard_normal(3))
         self._vel_err = GaussMarkov(np.array(s.vel_sigma_ned_mps), s.vel_tau_s, self._dt_s,
                                     init.standard_normal(3))
+        self._accuracy = AccuracyModel(p.accuracy, self._dt_s, rng(seed, "gps/accuracy"))
         self._ambiguity = np.zeros(n)
         self._locked = np.zeros(n, dtype=bool)
         self._acquire_at_s: float | None = None
@@ -121,8 +123,6 @@ class GpsReceiverModel:
         uere = math.hypot(m.pseudorange_sigma_m,
                           m.atmosphere_model_error * (m.tropo_zenith_m + m.iono_zenith_m))
         self._uere_m = uere
-        self._pos_sigma_m = float(np.linalg.norm(s.pos_sigma_ned_m))
-        self._vel_sigma_mps = float(np.linalg.norm(s.vel_sigma_ned_mps))
 
     # ------------------------------------------------------------------ public
     @property
@@ -163,12 +163,16 @@ class GpsReceiverModel:
     # ------------------------------------------------------------------ internals
     def _step_processes(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         w = self._proc.take()
+        self._accuracy.step(index)
         if index > 0:
             self.clock.step(float(w[0]), float(w[1]))
             pos = self._pos_err.step(w[2:5])
             vel = self._vel_err.step(w[5:8])
         else:
             pos, vel = self._pos_err.value, self._vel_err.value
+        c = self._accuracy.condition           # the conditions scale the solution error
+        if c != 1.0:
+            pos, vel = c * pos, c * vel
         return pos, vel, self._noise.take()
 
     def _compute(self, index: int, build_output: bool) -> GpsEpoch:
@@ -275,9 +279,15 @@ class GpsReceiverModel:
 
         data = b""
         if build_output:
+            rep = res_rms = None
+            if has_fix:
+                sv = p.solution
+                rep = self._accuracy.report(sv.pos_sigma_ned_m, sv.vel_sigma_ned_mps, d.hdop,
+                                            d.vdop, d.pdop, self._uere_m, m.range_rate_sigma_mps)
+                res_rms = float(np.sqrt(np.mean(sol.residuals_m ** 2)))
             data = self._output(utc, week, tow_ms, has_fix, fix_pos, fix_vel, d, num_sv,
                                 self._prns[idx] if has_fix else (), in_view, tracked, el, az, cno,
-                                raw_rows, sat_states)
+                                raw_rows, sat_states, rep, res_rms)
             self._check_budget(len(data))
         return GpsEpoch(
             t_s=t_s, data=data, output_delay_s=self.output_delay_s, has_fix=has_fix,
@@ -288,7 +298,8 @@ class GpsReceiverModel:
     def _output(self, utc: datetime, week: int, tow_ms: int, has_fix: bool,
                 fix_pos: np.ndarray | None, fix_vel: np.ndarray | None, d, num_sv: int,
                 prns_used, in_view: np.ndarray, tracked: np.ndarray, el, az, cno,
-                raw_rows: list[tuple], sat_states: list) -> bytes:
+                raw_rows: list[tuple], sat_states: list, rep: ReportedAccuracy | None,
+                res_rms_m: float | None) -> bytes:
         p = self.preset
         o = p.output
         talker = o.talker
@@ -315,11 +326,12 @@ class GpsReceiverModel:
                 sats = [(int(self._prns[i]), float(el[i]), float(az[i]),
                          int(cno[i]) if tracked[i] else None) for i in np.flatnonzero(in_view)]
                 out.extend(nmea.gsv(talker, sats))
-        pacc = sacc = 0.0
-        if has_fix:
-            m = p.measurements
-            pacc = math.hypot(self._pos_sigma_m, d.pdop * self._uere_m)
-            sacc = math.hypot(self._vel_sigma_mps, d.pdop * m.range_rate_sigma_mps)
+            elif name == "GST":
+                sig = rep.sigma_ned_m if rep is not None else None
+                out.append(nmea.gst(talker, utc, res_rms_m,
+                                    error_ellipse(sig[0], sig[1]) if sig else None, sig))
+        if rep is not None:
+            pacc, sacc = rep.pacc_m, rep.sacc_mps
         else:
             pacc, sacc = 99_999.0, 999.0
         itow = int(tow_ms)

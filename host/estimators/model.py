@@ -41,6 +41,10 @@ class EstimationModel:
     baro_bias_rw_mps_rts: float = 0.0  # random walk of the baro altitude bias (weather, drift)
     baro_scale_sigma: float = 0.0     # unmodelled pressure-altitude scale error → bias noise ∝ v_up
     baro_scale_tau_s: float = 60.0
+    # reported accuracy (use_receiver_accuracy): σ = max(reported, floor) · inflation
+    gps_pos_floor_m: float = 0.0      # per axis
+    gps_vel_floor_mps: float = 0.0
+    gps_acc_inflation: float = 1.0
 
     @classmethod
     def from_dict(cls, d: dict) -> "EstimationModel":
@@ -68,6 +72,9 @@ class EstimationModel:
                 baro_bias_rw_mps_rts=float(d.get("baro_bias_rw_mps_rts", 0.0)),
                 baro_scale_sigma=float(d.get("baro_scale_sigma", 0.0)),
                 baro_scale_tau_s=float(d.get("baro_scale_tau_s", 60.0)),
+                gps_pos_floor_m=float(d.get("gps_pos_floor_m", 0.0)),
+                gps_vel_floor_mps=float(d.get("gps_vel_floor_mps", 0.0)),
+                gps_acc_inflation=float(d.get("gps_acc_inflation", 1.0)),
             )
         except KeyError as exc:
             raise ValueError(f"estimation model: missing key {exc.args[0]!r}") from None

@@ -16,7 +16,10 @@ ACCEL_LSB = 9.80665 / 1024
 
 def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: str = "thesis",
         duration_s: float | None = None, gps_delay_s: float = 0.5, config: NavigatorConfig | None = None,
-        quantise: bool = True, baro: bool = True):
+        quantise: bool = True, baro: bool = True, gps_bytes: bool = False):
+    """``gps_bytes``: the receiver's output bytes go through host.gps_ingest (PPS at the epoch,
+    bytes ``gps_delay_s`` later), so the navigator sees what the receiver reports (pAcc, sAcc,
+    GST, DOP); otherwise a bare fix without accuracy figures."""
     from emulator.gps.receiver import GpsReceiverModel
     from emulator.sensors.suite import SensorSuite
     from emulator.world.loader import load_trajectory
@@ -39,6 +42,8 @@ def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: s
     n = int(round(dur * 100))
     gyro_q = np.radians(GYRO_LSB_DPS)
     gps_err = []
+    from host.gps_ingest import GpsIngest
+    ingest = GpsIngest()
     for k in range(1, n + 1):
         t = k / 100.0
         s = suite.sense(t)
@@ -49,8 +54,12 @@ def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: s
             a = np.round(a / ACCEL_LSB) * ACCEL_LSB
         while j < len(epochs) and epochs[j].t_s + gps_delay_s <= t:
             ep = epochs[j]
-            nav.on_gps(GpsFix(ep.t_s, None, ep.has_fix, ep.fix_pos_e_m, ep.fix_vel_e_mps, None, None,
-                              None, 8, 1.0, None, None, "ubx"))
+            if gps_bytes:
+                for item in ingest.on_pps(ep.t_s) + ingest.feed(ep.data, ep.t_s + gps_delay_s):
+                    (nav.on_gps if isinstance(item, GpsFix) else nav.on_pseudoranges)(item)
+            else:
+                nav.on_gps(GpsFix(ep.t_s, None, ep.has_fix, ep.fix_pos_e_m, ep.fix_vel_e_mps, None,
+                                  None, None, 8, 1.0, None, None, "ubx"))
             if ep.has_fix:
                 gps_err.append(float(np.linalg.norm(ep.fix_err_e_m)))
             j += 1

@@ -30,8 +30,10 @@ def nmea_sentence(body: str) -> bytes:
 def gps_epoch_bytes(utc: datetime, lat: float, lon: float, alt_m: float,
                     vel_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0), *,
                     fix: bool = True, ubx: bool = True, nmea: bool = True,
-                    p_acc_m: float = 5.0, s_acc_mps: float = 0.1) -> bytes:
-    """One receiver epoch: GGA, RMC, VTG, GSA, GSV (NMEA) then UBX NAV-SOL."""
+                    p_acc_m: float = 5.0, s_acc_mps: float = 0.1,
+                    gst_sigma_ned_m: tuple[float, float, float] | None = None) -> bytes:
+    """One receiver epoch: GGA, RMC, VTG, GSA, GSV (+ GST with ``gst_sigma_ned_m``) (NMEA) then
+    UBX NAV-SOL."""
     out = b""
     t = utc.time().replace(tzinfo=None)
     e, n, u = vel_enu_mps
@@ -53,6 +55,11 @@ def gps_epoch_bytes(utc: datetime, lat: float, lon: float, alt_m: float,
                            sogk=round(speed * 3.6, 4), sogkUnit="K", posMode="A").serialize()
         out += nmea_sentence("GPGSA,A,3,01,02,03,04,05,06,07,08,,,,,1.8,1.1,1.4")
         out += nmea_sentence("GPGSV,2,1,08,01,40,083,46,02,17,308,41,03,07,344,39,04,22,228,45")
+        if gst_sigma_ned_m is not None:
+            sn, se, sd = gst_sigma_ned_m
+            out += NMEAMessage("GP", "GST", 0, time=t, rangeRms=0.8, stdMajor=max(sn, se),
+                               stdMinor=min(sn, se), orient=0.0 if sn >= se else 90.0,
+                               stdLat=sn, stdLong=se, stdAlt=sd).serialize()
     if ubx:
         x, y, z = pymap3d.geodetic2ecef(lat, lon, alt_m)
         vx, vy, vz = pymap3d.enu2uvw(e, n, u, lat, lon)

@@ -3,6 +3,7 @@ garbage tolerance."""
 
 from __future__ import annotations
 
+import math
 import sys
 from datetime import timedelta
 from pathlib import Path
@@ -65,6 +66,18 @@ def test_nmea_only_fallback() -> None:
     vel = np.array(pymap3d.enu2uvw(7.0, 1.0, 0.0, LAT, LON))
     np.testing.assert_allclose(f.vel_e_mps, vel, atol=0.01)
     assert f.utc == START_UTC and f.pos_acc_m is None
+
+
+def test_gst_gives_per_axis_sigmas_with_ubx_and_alone() -> None:
+    data = [gps_epoch_bytes(START_UTC + timedelta(seconds=k), LAT, LON, ALT, (7.0, 1.0, 0.0),
+                            gst_sigma_ned_m=(1.5, 2.5, 4.0), ubx=ubx) for ubx in (True, False)
+            for k in range(2)]
+    with_ubx = _feed_stream(GpsIngest(), data[:2])
+    alone = _feed_stream(GpsIngest(), data[2:])
+    assert with_ubx[0].sigma_ned_m == pytest.approx((1.5, 2.5, 4.0))
+    assert with_ubx[0].pos_acc_m == pytest.approx(5.0) and with_ubx[0].pdop == pytest.approx(1.8)
+    assert alone[0].source == "nmea" and alone[0].sigma_ned_m == pytest.approx((1.5, 2.5, 4.0))
+    assert alone[0].pos_acc_m == pytest.approx(math.sqrt(1.5 ** 2 + 2.5 ** 2 + 4.0 ** 2))
 
 
 def test_no_fix_epochs() -> None:
