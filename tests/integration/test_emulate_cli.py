@@ -151,7 +151,8 @@ def test_gps_outage_fault_silences_the_receiver(tmp_path):
     assert p.returncode == 0, p.stderr
     fr = [f for f in Decoder().feed(out.read_bytes()) if isinstance(f, Frame)]
     assert [f.t_us for f in fr if f.name == "gps_pps"][:4] == [1_000_000, 2_000_000, 6_000_000, 7_000_000]
-    assert not [f for f in fr if f.name == "gps_bytes" and 2_600_000 < f.t_us < 6_000_000]
+    # the 2 s epoch's ~540 bytes (with GST) end by ~2.62 s at 9600 Bd; nothing of epochs 3..5
+    assert not [f for f in fr if f.name == "gps_bytes" and 2_700_000 < f.t_us < 6_000_000]
 
 
 @pytest.mark.slow
