@@ -30,7 +30,7 @@ from scipy.stats import chi2
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "estimators"))
 
-MATCHED = {("thesis", "thesis"): "thesis", ("tactical", "typical"): "tactical",
+MATCHED = {("thesis", "thesis"): "thesis", ("tactical", "typical"): "tactical-typical",
            ("thesis", "typical"): "thesis-typical", ("tactical", "thesis"): "tactical-thesis"}
 
 
@@ -66,7 +66,8 @@ def run_cell(grade: str, preset: str, profile: str, seeds: int, duration_s: floa
     lo, hi = chi2.ppf(0.025, 3 * seeds) / seeds, chi2.ppf(0.975, 3 * seeds) / seeds
     anees = float(np.nanmean(mat))
     share = float(np.mean((per_step >= lo) & (per_step <= hi)))
-    return {"anees": anees, "band": (lo, hi), "in_band_share": share,
+    bins = np.array_split(per_step, max(1, n // 300))
+    return {"bins": [float(np.nanmean(b)) for b in bins], "anees": anees, "band": (lo, hi), "in_band_share": share,
             "anees_in_band": bool(lo <= anees <= hi), "mean_err_m": float(np.mean(errs)),
             "smoothed_mean_m": float(np.mean(serrs)) if serrs else float("nan"),
             "rejected": rejected, "resets": resets}
@@ -82,6 +83,7 @@ def main() -> int:
     ap.add_argument("--profiles", default="default,matched")
     ap.add_argument("--scenario", default="drive")
     ap.add_argument("--smooth", action="store_true")
+    ap.add_argument("--detail", action="store_true", help="ANEES per 30 s of the run")
     a = ap.parse_args()
     res = {}
     print(f"{a.scenario}, {a.seeds} seeds × {a.duration:g} s, warm-up {a.warmup:g} s; "
@@ -102,6 +104,8 @@ def main() -> int:
                       f"{r['in_band_share']:7.2f} {r['mean_err_m']:7.3f} {r['smoothed_mean_m']:8.3f} "
                       f"{r['rejected']:4d} {r['resets']:4d} {time.perf_counter() - t0:5.0f}",
                       flush=True)
+                if a.detail:
+                    print("    ANEES per 30 s: " + " ".join(f"{x:.1f}" for x in r["bins"]))
             d, m = res.get((grade, preset, "default")), res.get((grade, preset, "matched"))
             if d and m:
                 print(f"  → default/matched mean error {d['mean_err_m'] / m['mean_err_m']:.2f} "

@@ -323,8 +323,10 @@ class ReplayResult:
 
 def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
                      smooth: bool = False,
-                     navigator_factory: Callable[..., Any] = make_navigator) -> ReplayResult:
-    """Replay ``directory/raw.bin`` with the recorded calibration and navigator config."""
+                     navigator_factory: Callable[..., Any] = make_navigator,
+                     profile: str | None = None) -> ReplayResult:
+    """Replay ``directory/raw.bin`` with the recorded calibration and navigator config
+    (``profile``: another estimation profile instead of the recorded one)."""
     directory = Path(directory)
     raw_path = directory / RAW_NAME
     if not raw_path.is_file():
@@ -340,7 +342,10 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
         raise ValueError(f"{raw_path}: cannot read the recording: {exc.strerror or exc}") from None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    nav = navigator_factory(options.get("navigator"), calibration)
+    nav_cfg = options.get("navigator")
+    if profile is not None:
+        nav_cfg = dict(nav_cfg or {}, model=profile)
+    nav = navigator_factory(nav_cfg, calibration)
     pipe = replay_bytes(raw, nav, calibration)
     est_path = out / ESTIMATES_NAME
     rows = write_estimates_csv(est_path, nav.estimates())

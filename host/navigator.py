@@ -41,6 +41,7 @@ from host.estimators.ahrs import Ahrs, tilt_from_accel
 from host.estimators.compass import (CompassCalibration, decimal_year, declination_deg,
                                      tilted_heading_deg)
 from host.estimators.ekf import ATT, BA, BG, I_BB, POS, VEL
+from host.estimators.gps_error import GM, GpsErrorLearner, augment, block_transition, pad
 from host.estimators.gps_noise import FixNoise, fix_noise
 from host.estimators.ins import ImuAccumulator, mechanise, orthonormalise, rotvec_to_mat
 from host.estimators.model import EstimationModel
@@ -55,7 +56,9 @@ _NAN3 = np.full(3, np.nan)
 
 @dataclass
 class NavigatorConfig:
-    model: EstimationModel | str = "thesis"
+    # "auto" (profiles/auto.toml): learns the GPS error from what the receiver reports and the
+    # fixes themselves; "thesis", "tactical", ... or a TOML path: an expert's fixed assumptions
+    model: EstimationModel | str = "auto"
     output_rate_hz: float = 10.0
     imu_rate_hz: float = 100.0             # nominal; actual dt comes from the time stamps
     compass: CompassCalibration | None = None
@@ -98,6 +101,7 @@ class _Block:
     phi: np.ndarray | None      # transition from the previous block to this one
     qd: np.ndarray | None
     local: list | None = None   # [(dx, innovation, H, R)] of the NHC / baro updates at this block
+    gps_b: np.ndarray | None = None   # estimated GPS position error (Gauss-Markov states), ECEF
 
 
 @dataclass
@@ -195,6 +199,17 @@ class Navigator:
         self._baro_sample: tuple[float, float] | None = None   # (t, ISA pressure altitude)
         self._baro_used_t = -math.inf
         self.baro_bias_m = math.nan         # NaN: baro aiding not (yet) running
+        # correlated GPS error (host/estimators/gps_error.py): Gauss-Markov states 16..18
+        m = self.model
+        self._gm_on = m.gps_error_model != "white"
+        self.gps_b = np.zeros(3)
+        self._gm_w, self._gm_tau_s = m.gps_white_share, m.gps_error_tau_s
+        self.gps_learner = (GpsErrorLearner(m.gps_white_share, m.gps_error_tau_s)
+                            if m.gps_error_model == "learn" else None)
+        self._gm_cov_e: np.ndarray | None = None   # stationary covariance of b (latest fix)
+        self._nis_ema = 1.0                 # innovation-based R inflation (gps_nis_adapt)
+        self._nis_n = 0
+        self.gps_inflation = 1.0
 
     # ---- inputs -----------------------------------------------------------------------------
     def set_imu_degraded(self, accel_sigma_mps2: float | None, gyro_sigma_rps: float = 0.0) -> None:
@@ -367,6 +382,11 @@ class Navigator:
                 qd[(3, 4, 5), (3, 4, 5)] += qa * tt
                 qd[(6, 7, 8), (6, 7, 8)] += qg * tt
             self._model_inputs = (c_mid, f_e, tt, phi_b / tt, a_kin, v_up)
+            if self._gm_on:
+                gm = (block_transition(self._gm_tau_s, tt), self._gm_cov_e)
+                phi, qd = self._gm_phi(phi, gm), self._gm_qd(qd, gm)
+                self.gps_b = gm[0] * self.gps_b
+                self._model_inputs += (gm,)
             self.p = ekf.predict(self.p, phi, qd)
             if self._nhc_r is not None and self.heading_aligned and row % self._nhc_every == 0:
                 y, hm = ekf.nhc_measurement(self.mat_eb, self.vel)
@@ -376,7 +396,7 @@ class Navigator:
                 if z is not None:
                     local.append(self._local_update(*z, self._baro_r, "baro_updates"))
             self._ring.append(_Block(t_end, row, self.pos, self.vel, self.mat_eb, self.p, phi, qd,
-                                     local or None))
+                                     local or None, self.gps_b))
         self._record(t_end, phi, qd)
         if local:
             # the smoother's history includes the constraint / baro updates
@@ -388,6 +408,8 @@ class Navigator:
         """An update at the current block (the non-holonomic constraint, ekf.nhc_measurement,
         or the baro altitude), fed back at once; returns (dx, y, H, R) for re-application when a
         late GPS fix changes the prior."""
+        if self._gm_on and h.shape[1] != self.p.shape[0]:
+            h = pad(h)
         dx, p, _ = ekf.update(self.p, y, h, r)
         self.p = p
         self.pos = self.pos - dx[POS]
@@ -403,6 +425,8 @@ class Navigator:
         self._ba, self._bg = self.bias_a.tolist(), self.bias_g.tolist()
         if not math.isnan(self.baro_bias_m):
             self.baro_bias_m -= float(dx[I_BB])
+        if self._gm_on:
+            self.gps_b = self.gps_b - dx[GM]
 
     def _up_e(self) -> np.ndarray:
         return -self._mat_ne()[2]
@@ -422,6 +446,8 @@ class Navigator:
         h_ins = height_m(*self.pos.tolist()) + float(up @ self.vel) * dt
         y = np.array([h_ins + self.baro_bias_m - z])
         hm = ekf.baro_measurement(up, dt)
+        if self._gm_on:
+            hm = pad(hm)
         s = float((hm @ self.p @ hm.T)[0, 0]) + self._baro_r[0, 0]
         if y[0] * y[0] > self.model.gate_sigma ** 2 * s:
             self.counters["baro_rejected"] = self.counters.get("baro_rejected", 0) + 1
@@ -505,7 +531,7 @@ class Navigator:
         if fix.sigma_ned_m is not None and self.model.use_receiver_accuracy:
             c_ne = self._mat_ne() if self.pos is not None else mat_ne(
                 *ecef_to_geodetic(np.asarray(fix.pos_e_m, float))[:2])
-        return fix_noise(self.model, fix, c_ne)
+        return fix_noise(self.model, fix, c_ne, self.gps_inflation)
 
     def _initialise(self, fix: GpsFix) -> None:
         if len(self._align) < 10 or self._last_imu_t is None:
@@ -556,6 +582,8 @@ class Navigator:
         self.vel = vel.copy()
         self.p = ekf.initial_covariance(m, sp, max(sv, 0.1), m.init_tilt_sigma_rad, heading_sigma,
                                         c_ne.T, gyro_sigma)
+        if self._gm_on:
+            self._gm_start(fix)
         self.initialised = True
         self.ahrs.mat_nb = c_nb
         self._start_baro()
@@ -573,7 +601,7 @@ class Navigator:
             self.h.bias_h[i] = self.baro_bias_m
             self.h.phi[i] = None
             self._ring.append(_Block(self.h.t_s[i], i, self.pos, self.vel, self.mat_eb, self.p,
-                                     None, None))
+                                     None, None, None, self.gps_b))
 
     def _apply_pending(self) -> None:
         if not self._ring:
@@ -598,11 +626,16 @@ class Navigator:
         noise = self._fix_noise(fix)
         sp, sv = noise.pos_sigma_m, noise.vel_sigma_mps
         r_pos = noise.r_pos_e_m2
+        if self._gm_on:
+            r_pos = self._gm_split(fix, noise)
         has_vel = fix.vel_e_mps is not None and np.isfinite(fix.vel_e_mps).all()
         z_pos = np.asarray(fix.pos_e_m, float)
         y_pos = blk.pos + blk.vel * dt0 - z_pos
         gate = self.model.gate_sigma
         h_pos = ekf.gps_measurement(dt0, True, False)
+        if self._gm_on:
+            y_pos = y_pos + blk.gps_b
+            h_pos = pad(h_pos, gm=True)
         s_pos = np.diag(h_pos @ blk.p @ h_pos.T) + (sp * sp if r_pos is None else np.diag(r_pos))
         pos_ok = bool(np.all(y_pos * y_pos <= gate * gate * s_pos))
         vel_ok = False
@@ -610,7 +643,7 @@ class Navigator:
             # UBX: full ECEF velocity; NMEA: only the horizontal part is measured (its vertical
             # is an assumed 0), so use the local north/east rows
             rows = np.eye(3) if fix.source != "nmea" else self._mat_ne()[:2]
-            h_vel = np.zeros((len(rows), ekf.N_STATES))
+            h_vel = np.zeros((len(rows), blk.p.shape[0]))
             h_vel[:, 3:6] = rows
             y_vel = rows @ (blk.vel - np.asarray(fix.vel_e_mps, float))
             s_vel = np.diag(h_vel @ blk.p @ h_vel.T) + sv * sv
@@ -638,6 +671,7 @@ class Navigator:
         if r_pos is not None:
             rm[:3, :3] = r_pos
         dx, p_post, nis = ekf.update(blk.p, y, hm, rm)
+        self._adapt(fix, nis, len(y), has_vel)
         self.counters["gps_updates"] += 1
         self._gps_log.append((fix.t_s, nis, 1))
         # apply at block j, then carry the correction forward through the later blocks
@@ -668,12 +702,16 @@ class Navigator:
         ring[-1].mat_eb = orthonormalise(ring[-1].mat_eb)
         self.h.mat_eb[ring[-1].row] = ring[-1].mat_eb
         self.pos, self.vel, self.mat_eb, self.p = ring[-1].pos, ring[-1].vel, ring[-1].mat_eb, ring[-1].p
+        if self._gm_on:
+            self.gps_b = ring[-1].gps_b + delta[GM]     # _feed_back_biases takes delta off again
         self._feed_back_biases(delta)
 
     def _correct_block(self, b: _Block, dx: np.ndarray) -> None:
         b.pos = b.pos - dx[POS]
         b.vel = b.vel - dx[VEL]
         b.mat_eb = rotvec_to_mat(-dx[ATT]) @ b.mat_eb
+        if self._gm_on:
+            b.gps_b = b.gps_b - dx[GM]
         h = self.h
         h.pos[b.row], h.vel[b.row], h.mat_eb[b.row], h.p[b.row] = b.pos, b.vel, b.mat_eb, b.p
 
@@ -722,6 +760,8 @@ class Navigator:
         p[POS, POS] = sp * sp * np.eye(3)
         p[VEL, VEL] = max(sv, 0.2) ** 2 * np.eye(3)
         self.p = p
+        if self._gm_on:
+            self._gm_start(fix)
         self._start_baro()
         self._ring.clear()
         self._mark_reset()
@@ -740,12 +780,106 @@ class Navigator:
                                       _Lazy(self.h.phi, self._qd_of), self.h.dx, self.h.carry)
         return self._arrays(pos, vel, mat, p)
 
-    @staticmethod
-    def _phi_of(inp):
-        return ekf.transition_fast(inp[0], inp[1], inp[2])
+    def _phi_of(self, inp):
+        phi = ekf.transition_fast(inp[0], inp[1], inp[2])
+        return self._gm_phi(phi, inp[6]) if len(inp) > 6 else phi
 
     def _qd_of(self, inp):
-        return ekf.process_noise(inp[0], inp[3], inp[2], self.model, inp[4], inp[5])
+        qd = ekf.process_noise(inp[0], inp[3], inp[2], self.model, inp[4], inp[5])
+        return self._gm_qd(qd, inp[6]) if len(inp) > 6 else qd
+
+    # ---- correlated GPS error (host/estimators/gps_error.py) --------------------------------
+    @staticmethod
+    def _gm_phi(phi: np.ndarray, gm: tuple) -> np.ndarray:
+        return augment(phi, gm[0] * np.eye(3))
+
+    @staticmethod
+    def _gm_qd(qd: np.ndarray, gm: tuple) -> np.ndarray:
+        phi_b, cov = gm
+        return augment(qd, np.zeros((3, 3)) if cov is None else (1.0 - phi_b * phi_b) * cov)
+
+    def _gm_total(self, fix: GpsFix, noise: FixNoise) -> np.ndarray:
+        """The fix's whole reported position covariance (ECEF 3×3)."""
+        r = noise.r_pos_e_m2
+        return noise.pos_sigma_m ** 2 * np.eye(3) if r is None else r
+
+    def _gm_split(self, fix: GpsFix, noise: FixNoise) -> np.ndarray:
+        """White share of the fix's covariance (its R); the rest is the stationary covariance
+        of the Gauss-Markov error, used for Q_b until the next fix. When the learner finds the
+        error more correlated than assumed so far, the fixes already used were averaged as if
+        independent: the increase ΔΣ of the correlated share is put back (P_bb += ΔΣ, P_pp +=
+        ΔΣ, P_pb −= ΔΣ, as at a start on a fix; the baro bias, taken from those heights, shares
+        it) in the state and every block of the lag buffer."""
+        w_old = self._gm_w
+        if self.gps_learner is not None:
+            self._gm_w, self._gm_tau_s = self.gps_learner.w, self.gps_learner.tau_s
+        total = self._gm_total(fix, noise)
+        # at least 1e-4 of the variance correlated: P stays invertible (the smoother) when white
+        self._gm_cov_e = max(1.0 - self._gm_w, 1e-4) * total
+        if self._gm_w < w_old and self.initialised:
+            self.counters["gps_model_changes"] = self.counters.get("gps_model_changes", 0) + 1
+            # the common error e (cov ΔΣ) of the averaged fixes: δp += e, x_b −= e, and the baro
+            # bias taken from those heights (ekf.init_baro_bias) e_h −= upᵀe
+            j = np.zeros((self.p.shape[0], 3))
+            j[POS] = np.eye(3)
+            j[GM] = -np.eye(3)
+            if not math.isnan(self.baro_bias_m):
+                j[I_BB] = -self._up_e()
+            inj = j @ ((w_old - self._gm_w) * total) @ j.T
+            self.p = self.p + inj
+            for b in self._ring:
+                b.p = b.p + inj
+        return self._gm_w * total
+
+    def _gm_start(self, fix: GpsFix) -> None:
+        """b̂ = 0 at a start / reset to a fix: the position then starts at the fix, so its error
+        δp = b + v shares the fix's error b (x_b = b̂ − b = −b): P_pp = the fix's whole
+        covariance, P_bb = Σ_b, P_pb = −Σ_b (else the next fixes would count b twice)."""
+        noise = self._fix_noise(fix)
+        self._gm_split(fix, noise)
+        self.gps_b = np.zeros(3)
+        n = self.p.shape[0]
+        p = np.zeros((n + 3, n + 3)) if n == ekf.N_STATES else self.p.copy()
+        if n == ekf.N_STATES:
+            p[:n, :n] = self.p
+        p[GM, :] = 0.0
+        p[:, GM] = 0.0
+        p[POS, :] = 0.0
+        p[:, POS] = 0.0
+        cov_b = self._gm_cov_e
+        p[POS, POS] = self._gm_total(fix, noise)
+        p[GM, GM] = cov_b
+        p[POS, GM] = -cov_b
+        p[GM, POS] = -cov_b
+        self.p = p
+
+    def _adapt(self, fix: GpsFix, nis: float, m: int, has_vel: bool) -> None:
+        """After an accepted fix: the learner sees it (reported variances, floored, not
+        inflated); and the innovation-based R inflation (covariance matching, after Mehra 1970
+        and Mohamed & Schwarz 1999): λ² = the running mean over ``gps_nis_window`` fixes of
+        (NIS/m)·λ²_used (NIS referred to the uninflated R, so λ does not feed back on itself),
+        kept within [1, ``gps_max_inflation``²]: the reported accuracy is a floor, never cut."""
+        mdl = self.model
+        if self.gps_learner is not None:
+            c_ne = self._mat_ne()
+            tot = self._gm_total(fix, fix_noise(mdl, fix, c_ne if fix.sigma_ned_m else None))
+            self.gps_learner.add(fix.t_s, np.asarray(fix.pos_e_m, float),
+                                 np.asarray(fix.vel_e_mps, float) if has_vel else None,
+                                 np.diag(c_ne @ tot @ c_ne.T), c_ne, fix.source != "nmea")
+        if mdl.gps_nis_adapt and math.isfinite(nis):
+            self._nis_n += 1
+            k = 1.0 / min(self._nis_n, mdl.gps_nis_window)
+            self._nis_ema += k * (nis / m * self.gps_inflation ** 2 - self._nis_ema)
+            lam2 = min(max(1.0, self._nis_ema), mdl.gps_max_inflation ** 2)
+            self.gps_inflation = math.sqrt(lam2)
+
+    def gps_error_summary(self) -> dict[str, float | str]:
+        """What the filter assumes / has learned about the GPS error now."""
+        out: dict[str, float | str] = {"model": self.model.gps_error_model,
+                                       "inflation": self.gps_inflation}
+        if self._gm_on:
+            out.update(white_share=self._gm_w, tau_s=self._gm_tau_s)
+        return out
 
     def gps_updates(self) -> dict[str, np.ndarray]:
         """Per received fix: epoch time, NIS (NaN if rejected) and accepted flag."""

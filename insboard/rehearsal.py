@@ -61,6 +61,7 @@ class RehearsalOptions:
     progress: bool = True
     smooth: bool = True
     baro: bool = True                      # baro aiding in the host's filter (off: the thesis's)
+    profile: str | None = None             # the filter's estimation profile (None: auto)
     emulator_cmd: list[str] | None = None  # override the command (tests); the options are appended
 
 
@@ -220,7 +221,9 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
             stale.unlink()
     cmd = emulator_command(o, truth_path)
     emu = _Emulator(cmd, out / "emulator.log")
-    nav_config = None if o.baro else {"baro_aiding": False}
+    from host.profile_option import DEFAULT_PROFILE, navigator_config
+
+    nav_config = navigator_config(o.profile, o.baro)
     nav = make_navigator(nav_config)
     tap = _FixTap(nav)
     recorder = Recorder(out / "recording", {
@@ -303,6 +306,7 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
     bytes_short = emu_counts.get("bytes_out", summary["bytes_in"]) - summary["bytes_in"]
     tail_lost = unaccounted if bytes_short > 0 else 0
     dropped_tx = emu_counts.get("frames_dropped_tx", 0)
+    m.update(profile=o.profile or DEFAULT_PROFILE, gps_error=nav.gps_error_summary())
     m.update(frames=frames, frames_lost=summary["frames_missing"] + tail_lost + dropped_tx,
              frames_missing_seq=summary["frames_missing"], frames_lost_tail=tail_lost,
              frames_dropped_tx=dropped_tx, frames_sent=emu_counts.get("frames_sent"),

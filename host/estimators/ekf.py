@@ -139,7 +139,7 @@ def update(p: np.ndarray, y: np.ndarray, h: np.ndarray, r: np.ndarray
     s_inv = np.linalg.inv(s)
     k = ph @ s_inv
     dx = k @ y
-    ikh = _I16 - k @ h
+    ikh = (_I16 if len(p) == N_STATES else np.eye(len(p))) - k @ h
     p_new = ikh @ p @ ikh.T + k @ r @ k.T
     return dx, 0.5 * (p_new + p_new.T), float(y @ s_inv @ y)
 

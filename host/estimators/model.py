@@ -45,6 +45,15 @@ class EstimationModel:
     gps_pos_floor_m: float = 0.0      # per axis
     gps_vel_floor_mps: float = 0.0
     gps_acc_inflation: float = 1.0
+    # GPS position error model (host/estimators/gps_error.py): "white" (each fix independent),
+    # "gauss-markov" (white share and correlation time as given), "learn" (both learned from the
+    # fixes, these values as the prior)
+    gps_error_model: str = "white"
+    gps_white_share: float = 1.0      # share of the fix variance that is white
+    gps_error_tau_s: float = 60.0     # correlation time of the rest
+    gps_nis_adapt: bool = False       # innovation-based R inflation
+    gps_nis_window: int = 100         # fixes
+    gps_max_inflation: float = 3.0
 
     @classmethod
     def from_dict(cls, d: dict) -> "EstimationModel":
@@ -75,11 +84,29 @@ class EstimationModel:
                 gps_pos_floor_m=float(d.get("gps_pos_floor_m", 0.0)),
                 gps_vel_floor_mps=float(d.get("gps_vel_floor_mps", 0.0)),
                 gps_acc_inflation=float(d.get("gps_acc_inflation", 1.0)),
-            )
+                gps_error_model=str(d.get("gps_error_model", "white")),
+                gps_white_share=float(d.get("gps_white_share", 1.0)),
+                gps_error_tau_s=float(d.get("gps_error_tau_s", 60.0)),
+                gps_nis_adapt=bool(d.get("gps_nis_adapt", False)),
+                gps_nis_window=int(d.get("gps_nis_window", 100)),
+                gps_max_inflation=float(d.get("gps_max_inflation", 3.0)),
+            )._checked()
         except KeyError as exc:
             raise ValueError(f"estimation model: missing key {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
             raise ValueError(f"estimation model: bad value ({exc})") from None
+
+    def _checked(self) -> "EstimationModel":
+        if self.gps_error_model not in ("white", "gauss-markov", "learn"):
+            raise ValueError(f"estimation model: gps_error_model {self.gps_error_model!r} "
+                             "(white, gauss-markov or learn)")
+        if not (0.0 < self.gps_white_share <= 1.0 and self.gps_error_tau_s > 0.0
+                and self.gps_nis_window >= 1 and self.gps_max_inflation >= 1.0
+                and self.gps_acc_inflation > 0.0 and self.gps_pos_floor_m >= 0.0
+                and self.gps_vel_floor_mps >= 0.0):
+            raise ValueError("estimation model: gps_white_share in (0, 1], gps_error_tau_s > 0, "
+                             "gps_nis_window >= 1, gps_max_inflation >= 1, floors >= 0")
+        return self
 
     @classmethod
     def load(cls, name_or_path: str = "thesis") -> "EstimationModel":

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from host.estimators.ekf import ATT, N_STATES, POS, VEL, predict
+from host.estimators.ekf import ATT, POS, VEL, predict
 from host.estimators.ins import orthonormalise, rotvec_to_mat
 
 
@@ -36,7 +36,7 @@ def rts_smooth(valid, pos, vel, mat_eb, p, phi, qd, dx, carry_pos=None):
             continue
         # k is a segment end: walk back to its start
         if seed_ds is None:
-            ds = np.zeros(N_STATES)
+            ds = np.zeros(len(p[k]))
             ps = p[k]
         else:
             ds, ps = seed_ds, seed_ps
@@ -45,7 +45,7 @@ def rts_smooth(valid, pos, vel, mat_eb, p, phi, qd, dx, carry_pos=None):
         while True:
             if phi[k] is None or k == 0 or not valid[k - 1]:
                 if carry[k] and k > 0 and valid[k - 1] and p[k - 1] is not None:
-                    seed_ds = np.zeros(N_STATES)
+                    seed_ds = np.zeros(len(p[k - 1]))
                     seed_ds[POS] = ds[POS]
                     seed_ps = p[k - 1].copy()
                     seed_ps[POS, :] = 0.0

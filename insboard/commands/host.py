@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after S seconds of board time (default: until Ctrl-C)")
     parser.add_argument("--no-baro", action="store_true",
                         help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
+    from host.profile_option import add_profile_argument
+
+    add_profile_argument(parser)
     parser.add_argument("--calibration", metavar="FILE",
                         help="calibration profile JSON (or a compass calibration JSON)")
     parser.add_argument("--timeout-s", type=_timeout, default=DEFAULT_TIMEOUT_S, metavar="S",
@@ -59,8 +62,13 @@ def run(args: argparse.Namespace) -> int:
     from host.app import HostPipeline, LinkSilent, make_navigator, run_live
     from host.display import LiveDisplay, PlainLog
     from host.ingest import CalibrationProfile
+    from host.profile_option import check_profile, navigator_config
     from host.record import Recorder
 
+    try:
+        nav_config = navigator_config(check_profile(args.profile), baro=not args.no_baro)
+    except ValueError as exc:
+        return _fail(str(exc))
     cal = None
     if args.calibration:
         try:
@@ -73,7 +81,6 @@ def run(args: argparse.Namespace) -> int:
         port = open_port(args.port, timeout=0.05)
     except Exception as exc:  # noqa: BLE001 - pyserial raises several types
         return _fail(f"cannot open port {args.port!r}: {exc}")
-    nav_config = {"baro_aiding": False} if args.no_baro else None
     nav = make_navigator(nav_config, cal)
     recorder = None
     if args.record:

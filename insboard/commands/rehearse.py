@@ -47,18 +47,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true", help="skip the RTS smoother")
     parser.add_argument("--no-baro", action="store_true",
                         help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
+    from host.profile_option import add_profile_argument
+
+    add_profile_argument(parser)
     parser.add_argument("--emulator-cmd", default=None, help=argparse.SUPPRESS)
 
 
 def run(args: argparse.Namespace) -> int:
     from host.report import print_table
+    from host.profile_option import check_profile
     from insboard.rehearsal import RehearsalError, RehearsalOptions, run_rehearsal
+
+    try:
+        check_profile(args.profile)
+    except ValueError as exc:
+        print(f"insboard rehearse: error: {exc}", file=sys.stderr)
+        return 2
 
     opts = RehearsalOptions(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
                             seed=args.seed, duration_s=args.duration, speed=args.speed,
                             out=Path(args.out), json_path=Path(args.json) if args.json else None,
                             link=args.link, progress=not args.no_progress,
                             smooth=not args.no_smooth, baro=not args.no_baro,
+                            profile=args.profile,
                             emulator_cmd=shlex.split(args.emulator_cmd) if args.emulator_cmd
                             else None)
     try:

@@ -13,6 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("directory", metavar="DIR", help="recording directory (raw.bin, meta.json)")
     parser.add_argument("--smooth", action="store_true", help="also write the RTS-smoothed estimates")
     parser.add_argument("--out", metavar="DIR", help="output directory (default DIR/replay)")
+    from host.profile_option import add_profile_argument
+
+    add_profile_argument(parser)
 
 
 def _fail(msg: str) -> int:
@@ -37,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
     except (PathError, ValueError) as exc:
         return _fail(str(exc))
     try:
-        res = replay_recording(rec, args.out, smooth=args.smooth)
+        from host.profile_option import check_profile
+
+        res = replay_recording(rec, args.out, smooth=args.smooth,
+                               profile=check_profile(args.profile))
     except (ValueError, OSError) as exc:
         return _fail(str(exc))
     s = res.summary

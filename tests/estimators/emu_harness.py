@@ -28,7 +28,7 @@ def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: s
     dur = traj.duration_s if duration_s is None else min(duration_s, traj.duration_s)
     suite = SensorSuite(traj, grade, seed)
     gps = GpsReceiverModel(traj, preset, seed)
-    nav = Navigator(config or NavigatorConfig())
+    nav = Navigator(config or NavigatorConfig(model="thesis"))   # matched to grade/preset thesis
     temp = np.full(3, 25.0)
     epochs = []
     i = 0

@@ -183,7 +183,7 @@ def run_navigator(run: SynthRun, delay: float = 0.3, config=None):
     """A Navigator fed the run's IMU samples and GPS fixes (fixes ``delay`` s late)."""
     from host.navigator import Navigator, NavigatorConfig
 
-    nav = Navigator(config or NavigatorConfig())
+    nav = Navigator(config or NavigatorConfig(model="thesis"))   # matched to the thesis-like run
     for s in merged_samples(run, delay):
         if isinstance(s, ImuSample):
             nav.on_imu(s)

@@ -211,7 +211,7 @@ def test_baro_aiding_off_leaves_no_trace():
     hz = _hz()
     ref, _, _ = hz.run("drive", seed=7, duration_s=60.0, baro=False)
     m0 = dataclasses.replace(EstimationModel.load("thesis"), baro_alt_sigma_m=0.0)
-    for cfg in (NavigatorConfig(baro_aiding=False), NavigatorConfig(model=m0)):
+    for cfg in (NavigatorConfig(model="thesis", baro_aiding=False), NavigatorConfig(model=m0)):
         nav, _, _ = hz.run("drive", seed=7, duration_s=60.0, config=cfg)
         assert "baro_updates" not in nav.counters
         e, r = nav.estimates(), ref.estimates()

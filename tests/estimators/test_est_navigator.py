@@ -188,7 +188,7 @@ def test_baro_reference_from_gps_and_airspeed():
     from host.geodesy import ecef_to_geodetic
     from host.samples import BaroSample, PitotSample
     run = make_drive(60.0, seed=10, errors=THESIS_IMU)
-    nav = Navigator()
+    nav = Navigator(NavigatorConfig(model="thesis"))
     alt = float(ecef_to_geodetic(run.pos_e_m[0])[2])
     p_ref = 102300.0                                  # an off-standard day
     p = p_ref * (1 - alt * ad.LAPSE_K_PER_M / ad.T0_K) ** (1 / ad._EXP)

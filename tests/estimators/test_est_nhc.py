@@ -51,7 +51,7 @@ def test_nhc_h_matches_numerical_jacobian(seed):
 @pytest.fixture(scope="module")
 def pair():
     run = make_drive(240.0, seed=21, errors=THESIS_IMU)
-    return run, _run(run), _run(run, config=NavigatorConfig(vehicle="car"))
+    return run, _run(run), _run(run, config=NavigatorConfig(model="thesis", vehicle="car"))
 
 
 def _lateral_vertical_err(run, est, t_min=30.0):
@@ -110,7 +110,7 @@ def test_nhc_late_fix_replay_equals_prompt_fixes():
     the result ≈ the same fixes applied at once — state and covariance (the covariance would
     differ by the NHC information if the replay skipped the constraint)."""
     run = make_drive(120.0, seed=22, errors=THESIS_IMU)
-    cfg = NavigatorConfig(vehicle="car")
+    cfg = NavigatorConfig(model="thesis", vehicle="car")
     a, b = _run(run, delay=0.0, config=cfg), _run(run, delay=0.6, config=cfg)
     ea, eb = _pos_err(run, a.estimates()), _pos_err(run, b.estimates())
     assert abs(ea.mean() - eb.mean()) < 0.05 * ea.mean()
@@ -128,7 +128,7 @@ def test_nhc_late_fix_replay_equals_prompt_fixes():
 
 def test_nhc_deterministic():
     run = make_drive(80.0, seed=23, errors=THESIS_IMU)
-    cfg = NavigatorConfig(vehicle="car")
+    cfg = NavigatorConfig(model="thesis", vehicle="car")
     a, b = _run(run, delay=0.6, config=cfg), _run(run, delay=0.6, config=cfg)
     ea, eb = a.estimates(), b.estimates()
     for k in ea:
@@ -143,8 +143,9 @@ def test_vehicle_none_is_bit_identical():
     the NHC parameters have no effect without a vehicle."""
     run = make_drive(60.0, seed=24, errors=THESIS_IMU)
     ref = _run(run, delay=0.6)
-    for cfg in (NavigatorConfig(vehicle=None),
-                NavigatorConfig(vehicle=None, nhc_sigma_mps=(0.01, 0.01), nhc_rate_hz=10.0)):
+    for cfg in (NavigatorConfig(model="thesis", vehicle=None),
+                NavigatorConfig(model="thesis", vehicle=None, nhc_sigma_mps=(0.01, 0.01),
+                                nhc_rate_hz=10.0)):
         nav = _run(run, delay=0.6, config=cfg)
         assert nav.counters == ref.counters
         for get in ("estimates", "smoothed"):
@@ -155,4 +156,4 @@ def test_vehicle_none_is_bit_identical():
 
 def test_unknown_vehicle_rejected():
     with pytest.raises(ValueError):
-        Navigator(NavigatorConfig(vehicle="boat"))
+        Navigator(NavigatorConfig(model="thesis", vehicle="boat"))

@@ -130,6 +130,39 @@ def test_rehearse_no_baro_is_recorded_and_replayed(tmp_path: Path, capsys) -> No
     assert first[header.index("baro_bias_m")] == "nan"
 
 
+def test_rehearse_profile_is_recorded_in_metrics_and_meta_and_replay_can_override(
+        tmp_path: Path, capsys) -> None:
+    out = tmp_path / "r"
+    rc, _, err = _cli(["rehearse", "--duration", "25", "--no-progress", "--no-smooth",
+                       "--profile", "thesis", "--out", str(out), "--json", str(tmp_path / "m.json"),
+                       "--emulator-cmd", f"{sys.executable} {FAKE}"], capsys)
+    assert rc == 0, err
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["profile"] == "thesis" and m["gps_error"]["model"] == "white"
+    meta = json.loads((out / "recording" / "meta.json").read_text())
+    assert meta["options"]["navigator"] == {"model": "thesis"}
+    est = (out / "estimates.csv").read_text()
+    rc, _, err = _cli(["replay", str(out / "recording"), "--out", str(tmp_path / "a")], capsys)
+    assert rc == 0 and (tmp_path / "a" / "estimates.csv").read_text() == est
+    rc, _, err = _cli(["replay", str(out / "recording"), "--profile", "auto", "--out",
+                       str(tmp_path / "b")], capsys)
+    assert rc == 0 and (tmp_path / "b" / "estimates.csv").read_text() != est
+
+
+@pytest.mark.parametrize("cmd", ["rehearse", "replay", "host"])
+@pytest.mark.parametrize("bad", ["no-such-profile", "missing.toml"])
+def test_bad_profile_is_one_line_exit_2(tmp_path: Path, capsys, cmd: str, bad: str) -> None:
+    (tmp_path / "rec").mkdir()
+    (tmp_path / "rec" / "raw.bin").write_bytes(b"")
+    (tmp_path / "rec" / "meta.json").write_text("{}")
+    args = {"rehearse": ["rehearse", "--out", str(tmp_path / "o")],
+            "replay": ["replay", str(tmp_path / "rec")],
+            "host": ["host", "--port", "loop://"]}[cmd]
+    rc, _, err = _cli(args + ["--profile", bad], capsys)
+    assert rc == 2 and "estimation profile" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.parametrize("extra, needle, code", [("--fail", "scenario exploded", 1),
                                                  ("--no-link-line", "link line", 1),
                                                  ("--bad-args", "unknown scenario", 2)])

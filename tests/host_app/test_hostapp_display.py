@@ -14,9 +14,11 @@ from hostapp_synth import LAT0, synthetic_stream  # noqa: E402
 from host.app import make_navigator, replay_bytes  # noqa: E402
 from host.display import PlainLog, plain_line, render, snapshot  # noqa: E402
 
+THESIS = {"model": "thesis"}     # the comments below count with its fixed 7.3 m
+
 
 def _pipe():
-    return replay_bytes(synthetic_stream(12, gps_noise_m=2.0), make_navigator())
+    return replay_bytes(synthetic_stream(12, gps_noise_m=2.0), make_navigator(THESIS))
 
 
 def test_snapshot_has_position_attitude_and_link_stats() -> None:
@@ -32,9 +34,9 @@ def test_snapshot_has_position_attitude_and_link_stats() -> None:
 
 def test_nav_mode_follows_the_filter_from_aligning_to_navigating() -> None:
     raw = synthetic_stream(40, gps_noise_m=2.0)
-    early = snapshot(replay_bytes(raw[:3000], make_navigator()), None)
+    early = snapshot(replay_bytes(raw[:3000], make_navigator(THESIS)), None)
     assert early["nav_mode"] == "aligning" and early["lat_deg"] != early["lat_deg"]
-    late = snapshot(replay_bytes(raw, make_navigator()), None)
+    late = snapshot(replay_bytes(raw, make_navigator(THESIS)), None)
     assert late["nav_mode"] == "navigating" and late["pos_sigma_m"] <= 2.5
 
 

@@ -1,0 +1,38 @@
+"""The ``--profile NAME|FILE`` option of ``insboard host``/``rehearse``/``replay``: which
+estimation model the filter assumes (host/estimators/profiles/*.toml or a TOML file). Without it
+the filter runs the default ``auto`` profile, which learns the GPS error from the receiver."""
+
+from __future__ import annotations
+
+import argparse
+
+DEFAULT_PROFILE = "auto"
+
+
+def add_profile_argument(parser: argparse.ArgumentParser) -> None:
+    from host.estimators.model import PROFILE_DIR
+
+    names = ", ".join(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
+    parser.add_argument("--profile", metavar="NAME|FILE", default=None,
+                        help=f"the filter's estimation profile ({names}, or a TOML file); "
+                             f"default {DEFAULT_PROFILE}: learns the GPS error from the receiver")
+
+
+def check_profile(value: str | None) -> str | None:
+    """The profile as given, after loading it once (ValueError with a one-line message)."""
+    if value is None:
+        return None
+    from host.estimators.model import EstimationModel
+
+    EstimationModel.load(value)
+    return value
+
+
+def navigator_config(profile: str | None, baro: bool = True) -> dict | None:
+    """The JSON-able navigator config dict for these options (None: all defaults)."""
+    cfg: dict = {}
+    if profile is not None:
+        cfg["model"] = profile
+    if not baro:
+        cfg["baro_aiding"] = False
+    return cfg or None
