@@ -89,9 +89,17 @@ def _duration(data: Mapping[str, Any]) -> float | None:
     return float(d)
 
 
+def _expand(entry: str) -> Path:
+    """``~`` / ``~user`` expanded; an unknown user (``~nobody``) leaves the path as written."""
+    try:
+        return Path(entry).expanduser()
+    except RuntimeError:
+        return Path(entry)
+
+
 def _local_file(entry: str, base_dir: Path) -> str:
     """A relative path that exists beside the campaign file becomes absolute; names stay."""
-    p = Path(entry).expanduser()
+    p = _expand(entry)
     cand = p if p.is_absolute() else base_dir / p
     return str(cand.resolve()) if cand.is_file() else entry
 
@@ -166,7 +174,7 @@ def parse_campaign(data: Mapping[str, Any], base_dir: Path = Path("."), source: 
             if f.strip().lower() == NO_FAULTS:
                 faults.append(None)
             else:
-                p = Path(f).expanduser()
+                p = _expand(f)
                 path = str((p if p.is_absolute() else base_dir / p).resolve())
                 _check_fault_file(path)
                 faults.append(path)

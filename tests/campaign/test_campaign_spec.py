@@ -82,6 +82,7 @@ def test_rehearse_args_carry_every_option(tmp_path):
     ({"duration_s": math.inf}, "'duration_s'"),
     ({"duration_s": "10"}, "'duration_s'"),
     ({"fault_files": ["nosuch.toml"]}, "no such file"),
+    ({"fault_files": ["~nosuchuser0/f.toml"]}, "no such file"),
     ({"host_cmds": [""]}, "'host_cmds'"),
     ({"seed": [1]}, "unknown key 'seed'"),
     ({"rehearse_args": ["--seed", "3"]}, "set by the campaign"),
