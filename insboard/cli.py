@@ -36,6 +36,7 @@ SUBCOMMANDS: dict[str, str] = {
     "trace": "record the SPI bus transactions of an emulated run and export them as VCD",
     "scenarios": "list the built-in scenarios (or show one)",
     "calibrate": "compass or IMU calibration from a compass-spin or static recording",
+    "fuzz": "fuzz a host program with mutated board streams, or the firmware with hostile commands",
     "doctor": "check the installation (dependencies, crcmod C extension, pty support)",
 }
 

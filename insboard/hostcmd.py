@@ -116,6 +116,43 @@ class HostCommand:
     def running(self) -> bool:
         return self.proc.poll() is None
 
+    def group_pids(self) -> list[int]:
+        """Live processes of the program's process group (Linux ``/proc``; [] elsewhere)."""
+        pids = []
+        try:
+            entries = os.listdir("/proc")
+        except OSError:
+            return pids
+        for e in entries:
+            if not e.isdigit():
+                continue
+            try:
+                with open(f"/proc/{e}/stat", "rb") as f:
+                    stat = f.read()
+            except OSError:
+                continue
+            fields = stat[stat.rfind(b")") + 2:].split()
+            if len(fields) > 2 and int(fields[2]) == self.proc.pid:     # pgrp
+                pids.append(int(e))
+        return pids
+
+    def has_open(self, path: str | os.PathLike[str]) -> bool:
+        """True when a process of the program's group holds ``path`` open (Linux ``/proc``):
+        how a launcher knows the program has opened its port, whatever it opened it with."""
+        target = os.path.realpath(path)
+        for pid in self.group_pids():
+            try:
+                fds = os.listdir(f"/proc/{pid}/fd")
+            except OSError:
+                continue
+            for fd in fds:
+                try:
+                    if os.readlink(f"/proc/{pid}/fd/{fd}") == target:
+                        return True
+                except OSError:
+                    continue
+        return False
+
     def _signal_group(self, sig: int) -> None:
         try:
             os.killpg(self.proc.pid, sig)

@@ -1,0 +1,99 @@
+"""``insboard fuzz --target`` end to end: the planted bugs are found, minimised and replayed;
+a sound host gives no finding; bad arguments exit 2 at once."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from insboard.cli import main
+
+sys.path.insert(0, __import__("os").path.dirname(__file__))
+from conftest import host_cmd  # noqa: E402
+
+CAT = "cat {port} > /dev/null"
+
+
+def fuzz(*args: str) -> int:
+    return main(["fuzz", *args])
+
+
+def findings(out):
+    return [json.loads(line) for line in (out / "findings.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--target", "cat /dev/null"], "must contain {port}"),
+    (["--target", "x {port} {nope}"], "unknown placeholder {nope}"),
+    (["--target", "x {port}", "--strategies", "byte,bits"], "unknown strategy 'bits'"),
+    (["--target", "x {port}", "--check", "true"], "must contain {out}"),
+    (["--board", "--replay", "f.bin"], "does not apply to --board"),
+    (["--replay", "f.bin"], None),
+    (["--target", "x {port}", "--hang-s", "0"], None),
+    (["--target", "x {port}", "--cases", "-3"], None),
+    (["--target", "x {port}", "--board"], None),
+])
+def test_usage_errors_exit_2(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(fuzz(*argv, "--out", str(tmp_path / "o")))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and (message is None or message in err)
+
+
+def test_replay_of_a_missing_file_is_a_usage_error(tmp_path, capsys):
+    assert fuzz("--target", CAT, "--replay", str(tmp_path / "none.bin"), "--out", str(tmp_path)) == 2
+    assert "cannot read --replay" in capsys.readouterr().err
+
+
+def test_a_target_that_never_opens_its_port_is_an_error(fuzz_out, capsys):
+    assert fuzz("--target", "exit 3 # {port}", "--cases", "2", "--out", str(fuzz_out)) == 2
+    assert "exited (exit status 3) before opening {port}" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_reader_that_keeps_up_gives_no_finding(fuzz_out):
+    assert fuzz("--target", CAT, "--budget-s", "3", "--seed", "2", "--out", str(fuzz_out)) == 0
+    s = json.loads((fuzz_out / "summary.json").read_text())
+    assert s["findings"] == 0 and s["cases"] > 0 and s["mutations"] > s["cases"]
+    assert s["bytes"] > 0 and s["mutations_per_s"] > 0 and set(s["strategies"]) == {
+        "byte", "frame", "structure", "gps", "timing"}
+    assert findings(fuzz_out) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("program, kind, text", [
+    ("crash_on_corruption", "crash", "corrupt frame on the link"),
+    ("crash_on_range", "crash", "IndexError"),
+    ("stop_on_gap", "hang", ""),
+    ("crash_on_time", "crash", "rate_hz"),
+])
+def test_planted_bug_is_found_minimised_and_replayed(program, kind, text, fuzz_out):
+    target = host_cmd(program)
+    assert fuzz("--target", target, "--budget-s", "120", "--seed", "1", "--stop-after", "1",
+                "--out", str(fuzz_out)) == 1
+    (f,) = findings(fuzz_out)
+    assert f["kind"] == kind and f["seed"] == 1 and text in f["stderr_tail"]
+    assert f["reproduced"] and f["minimised"] == "full", f
+    assert 1 <= len(f["mutations"]) <= 3, f["mutations"]
+    assert {"case", "stream", "exit_status", "stderr_tail"} <= set(f)
+    assert fuzz("--target", target, "--replay", f["stream"], "--out", str(fuzz_out)) == 1
+    assert fuzz("--target", CAT, "--replay", f["stream"], "--out", str(fuzz_out)) == 0
+
+
+@pytest.mark.slow
+def test_tcp_link(fuzz_out):
+    target = host_cmd("crash_on_corruption").replace("{port}", "{port}")
+    assert fuzz("--target", target, "--link", "tcp", "--budget-s", "60", "--stop-after", "1",
+                "--minimise-s", "5", "--out", str(fuzz_out)) == 1
+    (f,) = findings(fuzz_out)
+    assert f["kind"] == "crash" and f["reproduced"]
+
+
+@pytest.mark.slow
+def test_builtin_host_gives_no_finding(fuzz_out):
+    """The acceptance runs 60 s (docs/fuzzing.md); CI runs 15 s of it."""
+    assert fuzz("--target", "insboard host --port {port} --no-display", "--budget-s", "15",
+                "--out", str(fuzz_out)) == 0, findings(fuzz_out)
