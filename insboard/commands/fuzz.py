@@ -128,15 +128,19 @@ def run(args: argparse.Namespace) -> int:
         return _board(args)
     if args.replay and not args.target:
         return _fail("--replay needs --target")
+    from insboard.paths import check_input_file, check_output_dir
+
     out = Path(args.out)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return _fail(f"cannot create --out {args.out}: {exc.strerror or exc}")
-    try:
         settings = _settings(args, out / "work")
+        check_output_dir(out, "--out")
+        if args.replay:
+            check_input_file(args.replay, "--replay")
+        out.mkdir(parents=True, exist_ok=True)
     except ValueError as exc:
         return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"cannot create --out {args.out}: {exc.strerror or exc}")
     if args.replay:
         return _replay(args, settings)
     from insboard.fuzz import strategies as strat
@@ -215,4 +219,38 @@ def _campaign(args: argparse.Namespace, settings, chosen: tuple[str, ...], out: 
 
 
 def _board(args: argparse.Namespace) -> int:
-    return _fail("--board is not available yet")
+    from insboard.fuzz.board import BoardCampaign
+    from insboard.fuzz.progress import Progress
+
+    from insboard.paths import check_output_dir
+
+    out = Path(args.out)
+    try:
+        check_output_dir(out, "--out")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "findings.jsonl").write_text("", encoding="utf-8")
+    except ValueError as exc:
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"cannot write into --out {args.out}: {exc.strerror or exc}")
+    budget = args.budget_s if args.budget_s is not None else (None if args.cases else 60.0)
+    camp = BoardCampaign(seed=args.seed, budget_s=budget, cases=args.cases, out=out,
+                         minimise_s=args.minimise_s)
+    progress = Progress(sys.stderr, budget_s=budget, cases=args.cases)
+    with _Stopper() as stopper:
+        stopper.stop_fns.append(lambda: setattr(camp, "stopped", True))
+        try:
+            camp.run(progress=progress.update_board)
+        except KeyboardInterrupt:
+            camp.stopped = True
+    progress.end_line()
+    summary = camp.summary()
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    for f in camp.findings.values():
+        print(f"finding: {f.violation.kind} at case {f.case}: {f.violation.detail} "
+              f"({len(f.items)} item(s) after minimisation)", file=sys.stderr)
+    print(f"{summary['cases']} cases, {summary['commands']} commands read by the firmware, "
+          f"{summary['findings']} finding(s) → {out / 'findings.jsonl'}", file=sys.stderr)
+    if stopper.stopped or camp.stopped:
+        return 130
+    return 1 if summary["findings"] else 0

@@ -284,7 +284,8 @@ class Campaign:
         if window is None:
             muts = [m for r in history for m in r.mutations]
             pieces = _with_tail(verdict, self.pieces_for(history))
-            return self._saved(Finding(verdict, history[-1].case, muts, pieces, False, "none", found_after))
+            return self._saved(Finding(verdict, history[-1].case, muts, pieces, False,
+                                       "interrupted" if self.stopped else "none", found_after))
         # 2. ddmin over the window's mutations; 3. ddmin over the stream's pieces (frames and
         # directives). A hang test that reproduces costs hang_s, so these steps use a shorter
         # hang window and the result is confirmed with the real one (else the window is kept).

@@ -9,7 +9,7 @@ tracks the target's **backlog** (bytes written but not yet read by it):
   ``PtyLink.unread_bytes``); bytes accepted by the kernel beyond the n_tty queue count as read,
   so the backlog is a lower bound and "consumed" an upper bound on what the target has read;
 * TCP: the pending buffer + our socket's unsent queue (SIOCOUTQ), which grows once the
-  target's receive buffer is full.
+  target's receive buffer is full; a target that hung up but lives on has a backlog too.
 
 The hang oracle: the backlog is non-zero and "consumed" has not advanced for ``hang_s``.
 Nothing is written before the target has opened its port (a packet-mode flush or bytes from it
@@ -98,7 +98,8 @@ class Channel:
         """Bytes written that the target has not read yet (lower bound, see above)."""
         if self.closed:
             return 0
-        return self.link.pending_bytes() + self._unread()
+        lost = int(self.kind == "tcp" and self.written > 0 and not self.link.connected)
+        return self.link.pending_bytes() + self._unread() + lost   # a hung-up client reads nothing
 
     def consumed(self) -> int:
         """Bytes the target has read (upper bound)."""

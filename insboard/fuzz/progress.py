@@ -30,6 +30,22 @@ class Progress:
                           f"{len(camp.findings)}  {rate:7.0f} mut/s ")
         self.stream.flush()
 
+    def update_board(self, camp: Any) -> None:
+        """The same line for ``--board`` campaigns (cases, findings, cases/s)."""
+        if not self.tty or time.monotonic() - self._last < 0.25:
+            return
+        self._last = time.monotonic()
+        t = camp.elapsed_s()
+        frac = (t / self.budget_s) if self.budget_s else (camp.cases / self.cases if self.cases else 0.0)
+        self.stream.write(f"\r{self._bar(frac)} {t:6.1f} s  cases {camp.cases}  findings "
+                          f"{len(camp.findings)}  {camp.cases / t if t else 0:5.1f} cases/s ")
+        self.stream.flush()
+
+    def end_line(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
     def finding(self, f: Any) -> None:
         if self.tty:
             self.stream.write("\r" + " " * 78 + "\r")

@@ -45,7 +45,15 @@ def test_usage_errors_exit_2(argv, message, capsys, tmp_path):
 
 def test_replay_of_a_missing_file_is_a_usage_error(tmp_path, capsys):
     assert fuzz("--target", CAT, "--replay", str(tmp_path / "none.bin"), "--out", str(tmp_path)) == 2
-    assert "cannot read --replay" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--replay" in err and "no such file" in err
+
+
+def test_out_that_is_a_file_is_a_usage_error(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    assert fuzz("--target", CAT, "--cases", "1", "--out", str(tmp_path / "f")) == 2
+    assert fuzz("--board", "--cases", "1", "--out", str(tmp_path / "f")) == 2
+    assert "is a file" in capsys.readouterr().err
 
 
 def test_a_target_that_never_opens_its_port_is_an_error(fuzz_out, capsys):
@@ -97,3 +105,21 @@ def test_builtin_host_gives_no_finding(fuzz_out):
     """The acceptance runs 60 s (docs/fuzzing.md); CI runs 15 s of it."""
     assert fuzz("--target", "insboard host --port {port} --no-display", "--budget-s", "15",
                 "--out", str(fuzz_out)) == 0, findings(fuzz_out)
+
+
+@pytest.mark.slow
+def test_check_command_failing_is_a_finding(fuzz_out):
+    check = host_cmd("check_no_corruption").replace("{port}", "{out}")
+    assert fuzz("--target", "cat {port} > {out}", "--check", check, "--strategies", "byte",
+                "--cases", "3", "--hang-s", "1", "--minimise-s", "3", "--out", str(fuzz_out)) == 1
+    kinds = {f["kind"] for f in findings(fuzz_out)}
+    assert kinds == {"check"}
+    assert all("corrupt frame" in f["stderr_tail"] for f in findings(fuzz_out))
+
+
+@pytest.mark.slow
+def test_parallel_targets(fuzz_out):
+    assert fuzz("--target", CAT, "-j", "2", "--budget-s", "3", "--strategies", "structure",
+                "--out", str(fuzz_out)) == 0
+    s = json.loads((fuzz_out / "summary.json").read_text())
+    assert s["jobs"] == 2 and s["target_starts"] >= 2 and s["cases"] > 2

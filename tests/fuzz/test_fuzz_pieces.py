@@ -57,3 +57,23 @@ def test_saved_stream_round_trips(tmp_path_factory, pieces, close):
     back = load_stream(path)
     assert stream_bytes(back) == stream_bytes(pieces) == path.read_bytes()
     assert [p for p in back if not isinstance(p, bytes)] == [p for p in pieces if not isinstance(p, bytes)]
+
+
+def test_progress_line_only_on_a_terminal():
+    import io
+    from types import SimpleNamespace
+
+    from insboard.fuzz.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    camp = SimpleNamespace(stats=SimpleNamespace(cases=12, mutations=96), findings={"a": 1},
+                           elapsed_s=lambda: 2.0)
+    tty, pipe = Tty(), io.StringIO()
+    for stream in (tty, pipe):
+        Progress(stream, budget_s=4.0, cases=None).update(camp)
+    assert "cases 12" in tty.getvalue() and "findings 1" in tty.getvalue() and "48 mut/s" in tty.getvalue()
+    assert "[############------------]" in tty.getvalue()
+    assert pipe.getvalue() == ""

@@ -1,0 +1,105 @@
+"""``insboard fuzz --board``: hostile command input to the emulated firmware, and oracles that
+catch a deliberately broken command handler."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from firmware.commands import CommandHandler, Nack
+from firmware.wire import OPCODE
+from insboard.cli import main
+from insboard.fuzz.board import KINDS, BoardCampaign, Item, command, draw_items, run_case
+from protocol_spec.codec import Frame, decode_all
+from protocol_spec.messages import OPCODES_BY_NAME
+from emulator.seeding import rng
+
+
+def kinds_found(camp: BoardCampaign) -> set[str]:
+    return {f.violation.kind for f in camp.findings.values()}
+
+
+def test_items_are_seeded_and_cover_every_kind():
+    a = draw_items(rng(3, "t"), 1500)
+    assert a == draw_items(rng(3, "t"), 1500)
+    assert {i.kind for i in a} == set(KINDS)
+    good = [i for i in a if i.kind == "good"]
+    assert {i.note for i in good} == set(OPCODES_BY_NAME)
+    (ev,) = decode_all(good[0].parts[0])
+    assert isinstance(ev, Frame) and ev.name == "command"
+
+
+def test_probe_alone_is_clean():
+    res = run_case([])
+    assert res.violations == [] and res.commands >= 5
+
+
+@pytest.mark.slow
+def test_todays_firmware_answers_counts_and_survives():
+    camp = BoardCampaign(seed=1, budget_s=None, cases=8, minimise_s=5)
+    camp.run()
+    assert camp.cases == 8 and camp.commands > 100
+    assert not kinds_found(camp) - {"uncounted_gap"}, [f.violation for f in camp.findings.values()]
+
+
+def _ping(req_id: int) -> Item:
+    return Item("good", (command(req_id, OPCODE["ping"], OPCODES_BY_NAME["ping"].args_struct.pack(7)),), 0)
+
+
+@pytest.mark.slow
+def test_a_handler_that_never_answers_one_opcode_is_caught(monkeypatch):
+    original = CommandHandler.handle
+
+    def handle(self, req_id, opcode, args):
+        if opcode == OPCODE["log_info"]:
+            self.fw.n.commands += 1          # "handled", but no ack or nack goes out
+            return
+        original(self, req_id, opcode, args)
+
+    monkeypatch.setattr(CommandHandler, "handle", handle)
+    camp = BoardCampaign(seed=1, budget_s=None, cases=12, minimise_s=20)
+    camp.run()
+    (f,) = [f for f in camp.findings.values() if f.violation.kind == "answer"]
+    assert "log_info" in f.violation.detail
+    assert 1 <= len(f.items) <= 3 and any("log_info" in i.describe() for i in f.items)
+
+
+def test_a_nack_that_is_not_counted_is_caught(monkeypatch):
+    def op_ping(self, token):
+        self.fw.n.cmd_rejected -= 1          # the bug: this refusal is not counted
+        raise Nack("busy", 0)
+
+    monkeypatch.setattr(CommandHandler, "op_ping", op_ping)
+    res = run_case([_ping(5)])
+    assert [v.kind for v in res.violations] == ["accounting"]
+
+
+def test_a_raising_handler_is_caught(monkeypatch):
+    def op_ping(self, token):
+        raise KeyError(token)
+
+    monkeypatch.setattr(CommandHandler, "op_ping", op_ping)
+    res = run_case([_ping(1)])
+    assert [v.kind for v in res.violations] == ["raised"]
+    assert "KeyError" in res.violations[0].detail and "test_fuzz_board.py" in res.violations[0].detail
+
+
+@pytest.mark.xfail(strict=True, reason="firmware: frames logged while not streamed take sequence "
+                   "numbers, so the host sees an uncounted gap after stream_start (reported)")
+def test_logging_while_not_streaming_leaves_no_uncounted_gap():
+    op = OPCODES_BY_NAME
+    items = [Item("good", (command(1, op["log_start"].code, b""),), 0),
+             Item("good", (command(2, op["stream_stop"].code, b""),), 20_000)]
+    assert run_case(items).violations == []
+
+
+@pytest.mark.slow
+def test_board_cli_writes_summary_and_findings(tmp_path, capsys):
+    rc = main(["fuzz", "--board", "--cases", "6", "--seed", "2", "--out", str(tmp_path)])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    lines = [json.loads(x) for x in (tmp_path / "findings.jsonl").read_text().splitlines()]
+    assert summary["cases"] == 6 and summary["findings"] == len(lines)
+    assert rc == (1 if lines else 0)
+    for f in lines:
+        assert {"kind", "case", "seed", "mutations", "detail"} <= set(f)
