@@ -11,13 +11,13 @@ IMU at 100 Hz, a ping) and runs on a little.
 The oracles look at the bytes on the wire and the firmware's own counters:
 
 * ``raised``: the firmware raised (or a case ran past ``WEDGE_WALL_S`` of wall time);
-* ``answer``: every command frame the firmware read (its UART reads are tapped and decoded
-  independently) is answered by exactly one ack or nack echoing req_id and opcode, in order
-  (PROTOCOL.md);
+* ``answer``: every command frame the firmware's command decoder was fed (tapped, and decoded
+  independently, a fresh decoder per boot) is answered by exactly one ack or nack echoing
+  req_id and opcode, in order (PROTOCOL.md), except those it counts in ``cmd_dropped``;
 * ``uncounted_gap``: the telemetry's sequence gaps add up to no more frames than the firmware
   counted in ``frames_dropped_tx``, and seq never jumps back except at a boot;
 * ``accounting``: ``cmd_rejected`` equals the corrupt frames + non-command frames it read + the
-  nacks it sent;
+  nacks it sent (+ nacks whose sending failed, counted in ``cmd_dropped``);
 * ``wedge``: after the case the probe's ping is answered and IMU telemetry flows again.
 
 A finding is minimised by ddmin over the case's items (each replay is a deterministic rerun).
@@ -240,21 +240,22 @@ def run_case(items: list[Item], *, seed: int = 1, image_factory: Callable[[], An
     image = (image_factory or FirmwareImage)()
     apps: list[Any] = []
 
+    reads: list[tuple[int, bytes]] = []
+
     def boot(hal: Any) -> None:
         image.boot(hal)
-        apps.append(image.app)
+        app = image.app
+        apps.append(app)
+        handler = getattr(app, "commands", None)
+        if handler is not None:                 # what reaches the command decoder, per boot
+            feed, n_boot = handler.feed, len(apps)
+
+            def tapped(data: bytes) -> Any:
+                reads.append((n_boot, bytes(data)))
+                return feed(data)
+            handler.feed = tapped
 
     uart = board.uart1
-    reads: list[tuple[int, bytes]] = []
-    raw_read = uart.read
-
-    def tapped(nbytes: int | None = None) -> bytes | None:
-        data = raw_read(nbytes)
-        if data:
-            reads.append((len(apps), bytes(data)))
-        return data
-
-    uart.read = tapped                      # what the firmware reads, for the answer oracle
     board.power_on(boot)
     sched = board.sched
     tx = bytearray()
@@ -342,23 +343,30 @@ def _judge(tx: bytes, probe_at: int, reads: list[tuple[int, bytes]], apps: list[
                 imu_after_probe += 1
     dropped = sum(a.n.frames_dropped_tx for a in apps)
     rejected = sum(a.n.cmd_rejected for a in apps)
-    if answered != expected:
+    cmd_dropped = sum(getattr(a.n, "cmd_dropped", 0) for a in apps)
+    unanswered = _unanswered(expected, answered)
+    if unanswered is None or len(unanswered) != cmd_dropped:
         k = next((i for i, (a, e) in enumerate(zip(answered, expected)) if a != e), min(len(answered), len(expected)))
+        if unanswered is not None and unanswered:
+            k = unanswered[0]
         want = _show(expected[k]) if k < len(expected) else "nothing"
         got = _show(answered[k]) if k < len(answered) else "nothing"
         key = want.split()[-1] if k < len(expected) else "an extra answer"
-        violations.append(Violation("answer", f"{len(expected)} commands read, {len(answered)} answers; "
-                                              f"answer {k}: expected {want}, got {got} "
-                                              f"(frames_dropped_tx {dropped})", f"to {key}"))
+        violations.append(Violation("answer", f"{len(expected)} commands decoded, {len(answered)} answers, "
+                                              f"{cmd_dropped} counted in cmd_dropped; first unanswered: "
+                                              f"{want} (answer {k} was {got}; frames_dropped_tx {dropped})",
+                                    f"to {key}"))
     if missing > dropped or back_jumps:
         violations.append(Violation("uncounted_gap", f"{missing} frames missing in sequence gaps, "
                                                      f"{dropped} counted in frames_dropped_tx; "
                                                      f"{back_jumps} backward jumps outside a boot",
                                           "backward" if back_jumps else "uncounted"))
-    if rejected != corrupt + not_cmd + nacks:
-        violations.append(Violation("accounting", f"cmd_rejected {rejected} != {corrupt} corrupt + "
-                                                  f"{not_cmd} non-command frames + {nacks} nacks",
-                                          "more" if rejected > corrupt + not_cmd + nacks else "fewer"))
+    seen = corrupt + not_cmd + nacks          # a nack whose sending failed is in cmd_dropped
+    if not seen <= rejected <= seen + cmd_dropped:
+        violations.append(Violation("accounting", f"cmd_rejected {rejected}, but {corrupt} corrupt + "
+                                                  f"{not_cmd} non-command frames + {nacks} nacks sent"
+                                                  f" (+ up to {cmd_dropped} dropped answers)",
+                                          "more" if rejected > seen else "fewer"))
     if probe_ping_at is None or imu_after_probe == 0:
         violations.append(Violation("wedge", f"none of {PROBE_TRIES} probe pings was answered"
                                     if probe_ping_at is None
@@ -366,6 +374,19 @@ def _judge(tx: bytes, probe_at: int, reads: list[tuple[int, bytes]], apps: list[
     return CaseResult(violations, commands=len(expected), bytes_in=sum(len(d) for _, d in reads),
                       counters={"frames_dropped_tx": dropped, "cmd_rejected": rejected,
                                 "corrupt": corrupt, "nacks": nacks, "gap_frames": missing})
+
+
+def _unanswered(expected: list[tuple[int, int]], answered: list[tuple[int, int]]) -> list[int] | None:
+    """Positions of ``expected`` with no answer, when ``answered`` is an in-order subsequence
+    of it (each answered once, in order); None when it is not (a wrong, extra or reordered
+    answer)."""
+    out, j = [], 0
+    for i, e in enumerate(expected):
+        if j < len(answered) and answered[j] == e:
+            j += 1
+        else:
+            out.append(i)
+    return out if j == len(answered) else None
 
 
 def _show(pair: tuple[int, int]) -> str:

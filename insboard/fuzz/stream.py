@@ -71,10 +71,16 @@ def record_clean(case_s: float, *, seed: int = 1, scenario: str = "drive") -> by
 
 
 def cached_clean(cache_dir: Path, case_s: float, *, seed: int = 1) -> bytes:
-    """The clean stream for ``case_s`` seconds, recorded once into ``cache_dir``."""
+    """The clean stream for ``case_s`` seconds, recorded once into ``cache_dir`` (the name
+    carries the protocol version and a hash of spec.toml, so a changed spec records anew)."""
+    import hashlib
+    from importlib import resources
+
     from protocol_spec import spec_version
 
-    path = Path(cache_dir) / f"clean-v{spec_version()}-s{seed}-{case_s:g}s.bin"
+    spec = resources.files("protocol_spec").joinpath("spec.toml").read_bytes()
+    tag = hashlib.sha256(spec).hexdigest()[:8]
+    path = Path(cache_dir) / f"clean-v{spec_version()}-{tag}-s{seed}-{case_s:g}s.bin"
     if path.is_file() and path.stat().st_size > 0:
         return path.read_bytes()
     data = record_clean(case_s, seed=seed)

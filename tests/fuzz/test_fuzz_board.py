@@ -103,3 +103,13 @@ def test_board_cli_writes_summary_and_findings(tmp_path, capsys):
     assert rc == (1 if lines else 0)
     for f in lines:
         assert {"kind", "case", "seed", "mutations", "detail"} <= set(f)
+
+
+@pytest.mark.xfail(strict=True, reason="firmware: commands decoded while an acked reset waits for "
+                   "TX to drain are partly answered, and those still queued at the reset are lost "
+                   "unanswered and uncounted (reported)")
+def test_commands_queued_behind_a_reset_are_answered_or_counted():
+    op = OPCODES_BY_NAME
+    pings = b"".join(command(100 + k, op["ping"].code, op["ping"].args_struct.pack(7)) for k in range(40))
+    items = [Item("good", (command(1, op["reset"].code, b""),), 0), Item("flood", (pings,), 0)]
+    assert run_case(items).violations == []
