@@ -196,6 +196,7 @@ class Campaign:
         history: list[CaseRecord] = []
         k: int | None = first_case
         verdict: Verdict | None = None
+        consumed = 0
         ch = run.channel
         while k is not None:
             prefix = clock.boot(self.clean) if not history else []
@@ -206,22 +207,21 @@ class Campaign:
             before = ch.written
             out = ch.send(pieces, run.target, s.hang_s, self._halted)
             self._count(muts, ch.written - before)
+            k = None if out.status != "ok" or s.check else self._take_case()
+            if out.status == "ok" and k is None:      # the run ends: let it read everything first
+                out = ch.drain(run.target, s.hang_s, s.settle_s, self._halted)
+                if out.status == "ok":
+                    out.status = "end"
+            if out.status == "ok":
+                continue
+            consumed = ch.consumed() if out.status in ("died", "hang") else ch.written
             if out.status == "died":
-                consumed = ch.consumed()
                 verdict = died_verdict(run)
-                break
-            if out.status == "hang":
-                consumed = ch.consumed()
+            elif out.status == "hang":
                 verdict = hang_verdict(run)
-                break
-            if out.status in ("closed", "stopped") or s.check:
-                consumed = ch.written
+            else:                                       # end, closed or stopped
                 verdict = finish(run, s, self._halted)
-                break
-            k = self._take_case()
-        else:
-            consumed = ch.written
-            verdict = finish(run, s, self._halted)
+            break
         with self._lock:
             self.stats.fuzz_s += time.monotonic() - t_fuzz
         if verdict is not None and not self.stopped:
