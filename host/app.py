@@ -75,6 +75,7 @@ class HostPipeline:
         self.on_frame = on_frame
         self.first_t_s: float | None = None
         self.tail_partial_bytes = 0
+        self.stopped = False          # replay_bytes ended early on request (Ctrl-C, SIGTERM)
         self._finished = False
 
     @property
@@ -290,8 +291,10 @@ def run_live(url: str, pipeline: HostPipeline, *, duration_s: float | None = Non
 
 
 def replay_bytes(raw: bytes, navigator: Any, calibration: CalibrationProfile | None = None,
-                 chunk: int = REPLAY_CHUNK_BYTES) -> HostPipeline:
-    """Run the pipeline over a whole byte string (as a replay does) and finish it.
+                 chunk: int = REPLAY_CHUNK_BYTES,
+                 stop: Callable[[], bool] | None = None) -> HostPipeline:
+    """Run the pipeline over a whole byte string (as a replay does) and finish it; when
+    ``stop()`` turns true (checked per chunk) it ends early with ``pipeline.stopped`` set.
 
     The cyclic garbage collector's first-generation threshold is raised meanwhile (the
     pipeline allocates millions of short-lived, acyclic objects; collecting every 700
@@ -300,14 +303,17 @@ def replay_bytes(raw: bytes, navigator: Any, calibration: CalibrationProfile | N
 
     old = gc.get_threshold()
     gc.set_threshold(max(old[0], 50_000), old[1], old[2])
+    pipe = HostPipeline(navigator, calibration)
     try:
-        pipe = HostPipeline(navigator, calibration)
         mv = memoryview(raw)
         for i in range(0, len(raw), chunk):
+            if stop is not None and stop():
+                pipe.stopped = True
+                break
             pipe.feed(bytes(mv[i:i + chunk]))
-        pipe.finish()
     finally:
         gc.set_threshold(*old)
+    pipe.finish()
     return pipe
 
 
@@ -319,12 +325,15 @@ class ReplayResult:
     rows: int
     wall_s: float
     summary: dict[str, Any]
+    stopped: bool = False             # ended early on request: the estimates cover a prefix
 
 
 def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
                      smooth: bool = False,
-                     navigator_factory: Callable[..., Any] = make_navigator) -> ReplayResult:
-    """Replay ``directory/raw.bin`` with the recorded calibration and navigator config."""
+                     navigator_factory: Callable[..., Any] = make_navigator,
+                     stop: Callable[[], bool] | None = None) -> ReplayResult:
+    """Replay ``directory/raw.bin`` with the recorded calibration and navigator config
+    (``stop``: as in :func:`replay_bytes`)."""
     directory = Path(directory)
     raw_path = directory / RAW_NAME
     if not raw_path.is_file():
@@ -332,7 +341,14 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
     meta = load_meta(directory)
     options = meta.get("options", {}) if isinstance(meta.get("options"), dict) else {}
     cal = options.get("calibration")
-    calibration = CalibrationProfile.from_dict(cal) if isinstance(cal, dict) else None
+    try:
+        calibration = CalibrationProfile.from_dict(cal) if isinstance(cal, dict) else None
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"{directory / 'meta.json'}: options.calibration: {exc}") from None
+    nav_config = options.get("navigator")
+    if nav_config is not None and not isinstance(nav_config, dict):
+        raise ValueError(f"{directory / 'meta.json'}: options.navigator must be a JSON object "
+                         f"or null, not {type(nav_config).__name__}")
     out = Path(out_dir) if out_dir is not None else directory / "replay"
     try:
         raw = raw_path.read_bytes()
@@ -340,12 +356,16 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
         raise ValueError(f"{raw_path}: cannot read the recording: {exc.strerror or exc}") from None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    nav = navigator_factory(options.get("navigator"), calibration)
-    pipe = replay_bytes(raw, nav, calibration)
+    try:
+        nav = navigator_factory(nav_config, calibration)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{directory / 'meta.json'}: options.navigator: {exc}") from None
+    pipe = replay_bytes(raw, nav, calibration, stop=stop)
     est_path = out / ESTIMATES_NAME
     rows = write_estimates_csv(est_path, nav.estimates())
     sm_path = None
     if smooth:
         sm_path = out / SMOOTHED_NAME
         write_estimates_csv(sm_path, nav.smoothed())
-    return ReplayResult(out, est_path, sm_path, rows, time.perf_counter() - t0, pipe.summary())
+    return ReplayResult(out, est_path, sm_path, rows, time.perf_counter() - t0, pipe.summary(),
+                        pipe.stopped)

@@ -17,6 +17,7 @@ whole CLI down. This package and the rehearsal are the only code that joins the 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import signal
@@ -85,7 +86,19 @@ def version_text() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run ``insboard ARGV`` (default: the program's own arguments); returns the exit status."""
+    if argv is None:
+        try:
+            return _main(sys.argv[1:])
+        finally:
+            # the process is about to exit: a last cyclic-GC pass over the board's and the
+            # navigator's object graphs costs ~0.6 s of a 2 s signal budget and frees nothing
+            # the OS would not; keep them out of it (in-process callers pass argv: unaffected)
+            gc.freeze()
+    return _main(list(argv))
+
+
+def _main(argv: list[str]) -> int:
     chosen = next((a for a in argv if not a.startswith("-")), None)
     chosen = chosen if chosen in SUBCOMMANDS else None
     parser = build_parser(only=chosen)

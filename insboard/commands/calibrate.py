@@ -106,7 +106,15 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         return _fail(f"{raw_path}: cannot read the recording: {exc.strerror or exc}")
     sink = _Collect()
-    replay_bytes(raw, sink)
+    from insboard.stopping import stop_on_signals
+
+    with stop_on_signals() as stop:
+        print(f"calibrate: reading {len(raw)} bytes of {rec}", file=sys.stderr, flush=True)
+        replay_bytes(raw, sink, stop=lambda: bool(stop))
+    if stop:
+        print(f"calibrate: stopped by signal {stop.signum}; nothing written to {out}",
+              file=sys.stderr)
+        return stop.exit_status
     if args.kind == "compass":
         from host.estimators.compass import CompassCalibration
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import select
 import sys
 from typing import Any, BinaryIO
 
@@ -98,24 +100,44 @@ def run(args: argparse.Namespace) -> int:
         if lines:
             out.write("\n".join(lines) + "\n")
 
+    from insboard.stopping import stop_on_signals
+
     try:
-        with fh if fh is not sys.stdin.buffer else _nullctx(fh):
-            while True:
-                try:
-                    chunk = fh.read(CHUNK_BYTES)
-                except OSError as exc:  # e.g. a directory
-                    print(f"insboard decode: error: cannot read {args.file}: {exc.strerror or exc}",
-                          file=sys.stderr)
+        with fh if fh is not sys.stdin.buffer else _nullctx(fh), stop_on_signals() as stop:
+            for chunk in _chunks(fh, args.file == "-", lambda: bool(stop)):
+                if chunk is None:
                     return 2
-                if not chunk:
-                    break
                 emit(dec.feed(chunk))
         emit(dec.flush())
         out.write(dumps({"summary": dec.counters.as_dict()}) + "\n")
         out.flush()
     except BrokenPipeError:
         return 0
-    return 0
+    if stop:
+        print(f"insboard decode: stopped by signal {stop.signum}", file=sys.stderr)
+    return stop.exit_status
+
+
+def _chunks(fh: BinaryIO, stream: bool, stop: Any) -> Any:
+    """The input in chunks until EOF or ``stop()``; a stream (stdin: a pipe or terminal) as
+    bytes arrive, polled every 0.1 s so a signal ends it at once; None after a read error."""
+    while not stop():
+        try:
+            if stream:
+                fd = fh.fileno()
+                if not select.select([fd], [], [], 0.1)[0]:
+                    continue
+                chunk = os.read(fd, CHUNK_BYTES)
+            else:
+                chunk = fh.read(CHUNK_BYTES)
+        except OSError as exc:  # e.g. a directory
+            print(f"insboard decode: error: cannot read {getattr(fh, 'name', '-')}: "
+                  f"{exc.strerror or exc}", file=sys.stderr)
+            yield None
+            return
+        if not chunk:
+            return
+        yield chunk
 
 
 class _nullctx:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 HELP = "run the emulated board (hardware + firmware) on a pty, TCP port or file"
@@ -41,14 +40,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from insboard.paths import PathError, check_output_file
+    from insboard.paths import check_output_file
     from insboard.session import Session, SessionConfig, SessionError
+
+    from emulator.gps.presets import load_preset
+    from emulator.sensors.grade import load_grade
+    from emulator.world.scenario import load_scenario
 
     try:          # outputs written at the end (or all along): checked before the run
         for what, path in (("--truth", args.truth), ("--vcd", args.vcd), ("--flash", args.flash)):
             if path:
                 check_output_file(path, what)
-    except PathError as exc:
+        # the named files, parsed and validated before the (seconds-long) trajectory build
+        load_scenario(args.scenario)
+        load_grade(args.grade)
+        if args.gps_preset != "none":
+            load_preset(args.gps_preset)
+    except ValueError as exc:           # PathError, ScenarioError, GradeError, PresetError
         print(f"insboard emulate: error: {exc}", file=sys.stderr)
         return 2
     cfg = SessionConfig(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
@@ -64,16 +72,13 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     sys.stdout.flush()
 
-    def stop(_signum, _frame) -> None:
-        session.stopped = True
+    from insboard.stopping import stop_on_signals
 
-    old = signal.signal(signal.SIGINT, stop)
-    old_term = signal.signal(signal.SIGTERM, stop)
     try:
-        session.run(progress=lambda t: print(f"t = {t:7.1f} s", file=sys.stderr, flush=True))
+        with stop_on_signals() as stop:     # Ctrl-C / SIGTERM: end at the next slice
+            stop.on_stop.append(lambda: setattr(session, "stopped", True))
+            session.run(progress=lambda t: print(f"t = {t:7.1f} s", file=sys.stderr, flush=True))
     finally:
-        signal.signal(signal.SIGINT, old)
-        signal.signal(signal.SIGTERM, old_term)
         session.close(drain=not session.stopped)
     s = session.summary()
     print(f"stopped at t = {s['virtual_s']:.2f} s (wall {s['wall_s']:.2f} s): frames sent "

@@ -61,6 +61,13 @@ def run(args: argparse.Namespace) -> int:
     from host.ingest import CalibrationProfile
     from host.record import Recorder
 
+    from insboard.paths import PathError, check_output_dir
+
+    if args.record:
+        try:
+            check_output_dir(args.record, "--record")
+        except PathError as exc:
+            return _fail(str(exc))
     cal = None
     if args.calibration:
         try:
@@ -77,13 +84,6 @@ def run(args: argparse.Namespace) -> int:
     nav = make_navigator(nav_config, cal)
     recorder = None
     if args.record:
-        from insboard.paths import PathError, check_output_dir
-
-        try:
-            check_output_dir(args.record, "--record")
-        except PathError as exc:
-            port.close()
-            return _fail(str(exc))
         try:
             recorder = Recorder(args.record, {
                 "port": args.port, "started_utc": datetime.now(timezone.utc).isoformat(),
@@ -95,15 +95,16 @@ def run(args: argparse.Namespace) -> int:
             return _fail(f"cannot record into {args.record!r}: {exc}")
     pipe = HostPipeline(nav, cal, recorder)
     view = PlainLog() if args.no_display or not sys.stderr.isatty() else LiveDisplay()
+    from insboard.stopping import stop_on_signals
+
     status, why = 0, ""
     try:
-        with view:
+        with view, stop_on_signals() as stop:    # Ctrl-C / SIGTERM: stop within ~50 ms
             run_live(args.port, pipe, duration_s=args.duration, on_tick=view.tick, port=port,
-                     silence_s=args.timeout_s or None)
+                     silence_s=args.timeout_s or None, until=lambda: bool(stop))
+        status = stop.exit_status
     except LinkSilent as exc:
         status, why = 1, f"insboard host: error: {args.port}: {exc} (--timeout-s)"
-    except KeyboardInterrupt as exc:     # Ctrl-C, or SIGTERM (insboard.cli.Terminated)
-        status = 143 if type(exc).__name__ == "Terminated" else 130
     summary = pipe.summary()
     if recorder is not None:
         recorder.close(nav.estimates(), summary)
@@ -113,4 +114,6 @@ def run(args: argparse.Namespace) -> int:
           + (f"; recorded into {args.record}" if recorder else ""), file=sys.stderr)
     if why:
         print(why, file=sys.stderr)
+    elif status:
+        print(f"insboard host: stopped by signal {status - 128}", file=sys.stderr)
     return status

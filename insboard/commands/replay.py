@@ -36,11 +36,19 @@ def run(args: argparse.Namespace) -> int:
         meta = load_meta(rec)
     except (PathError, ValueError) as exc:
         return _fail(str(exc))
+    from insboard.stopping import stop_on_signals
+
     try:
-        res = replay_recording(rec, args.out, smooth=args.smooth)
+        with stop_on_signals() as stop:      # Ctrl-C / SIGTERM: end at the next 64 KiB chunk
+            print(f"replaying {(rec / 'raw.bin').stat().st_size} bytes of {rec} (Ctrl-C stops "
+                  "and keeps what is done)", file=sys.stderr, flush=True)
+            res = replay_recording(rec, args.out, smooth=args.smooth, stop=lambda: bool(stop))
     except (ValueError, OSError) as exc:
         return _fail(str(exc))
     s = res.summary
+    if res.stopped:
+        print(f"stopped by signal {stop.signum} after {s['bytes_in']} bytes; the estimates so far "
+              f"are in {res.estimates_csv}", file=sys.stderr)
     print(f"replayed {s['bytes_in']} bytes, {s['frames']} frames ({s['corruptions']} corrupt, "
           f"{s['frames_missing']} missing) in {res.wall_s:.2f} s: {res.rows} estimates -> "
           f"{res.estimates_csv}" + (f", smoothed -> {res.smoothed_csv}" if res.smoothed_csv else ""))
@@ -50,4 +58,4 @@ def run(args: argparse.Namespace) -> int:
     if meta.get("complete") is False:
         print("note: the recording was not closed (meta.json is the start-time version: the host "
               "was killed or crashed); everything it had read is in raw.bin", file=sys.stderr)
-    return 0
+    return stop.exit_status

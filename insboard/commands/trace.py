@@ -48,6 +48,13 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.duration > 0) or args.duration > 3600:
         return _fail("--duration must be in (0, 3600] seconds")
+    from insboard.paths import PathError, check_output_file
+    try:
+        for what, path in (("--out", args.out), ("--json", args.json)):
+            if path:
+                check_output_file(path, what)
+    except PathError as exc:
+        return _fail(str(exc))
     if not (0 < args.rate <= 2000):
         return _fail("--rate must be in (0, 2000] Hz")
     if args.sclk < 60_000:
@@ -71,21 +78,27 @@ def run(args: argparse.Namespace) -> int:
         from firmware.app import FirmwareImage
 
         boot = FirmwareImage()
-        print("trace: running the board firmware", file=sys.stderr)
+        running = "trace: running the board firmware"
     else:
         boot = AcquisitionWorkload(args.rate, sclk_hz=args.sclk).boot
-        print("trace: running the scripted bare-hardware acquisition workload "
-              f"({args.rate:g} Hz: 3 gyro words, accelerometer burst, pressure read, 4 ADC)",
-              file=sys.stderr)
+        running = ("trace: running the scripted bare-hardware acquisition workload "
+                   f"({args.rate:g} Hz: 3 gyro words, accelerometer burst, pressure read, 4 ADC)")
+    from insboard.stopping import stop_on_signals
+
     try:
-        board.power_on(boot)
         end_ns = int(args.duration * NS_PER_S)
         t_ns = 0
-        while t_ns < end_ns:  # drain the UARTs as a link would, so TX buffers never fill
-            t_ns = min(t_ns + NS_PER_S // 10, end_ns)
-            board.sched.run_until(t_ns)
-            board.uart1.drain_tx(t_ns)
-            board.uart_gps_out.drain_tx(t_ns)
+        with stop_on_signals() as stop:     # Ctrl-C / SIGTERM: end at a 10 ms boundary
+            print(running, file=sys.stderr, flush=True)
+            board.power_on(boot)
+            while t_ns < end_ns and not stop:  # drain the UARTs as a link would (TX never fills)
+                t_ns = min(t_ns + NS_PER_S // 100, end_ns)
+                board.sched.run_until(t_ns)
+                board.uart1.drain_tx(t_ns)
+                board.uart_gps_out.drain_tx(t_ns)
+        if stop:
+            print(f"trace: stopped by signal {stop.signum} at t = {t_ns / NS_PER_S:.3f} s; "
+                  "writing what was traced", file=sys.stderr)
         changes = board.write_vcd(args.out)
     except ValueError as exc:
         return _fail(str(exc))
@@ -104,4 +117,4 @@ def run(args: argparse.Namespace) -> int:
               and v}
     print(f"trace: {c['trace.transactions']} transactions, {changes} value changes -> {args.out}")
     print("trace: faults: " + (", ".join(f"{k}={v}" for k, v in faults.items()) or "none"))
-    return 0
+    return stop.exit_status
