@@ -150,10 +150,13 @@ class CalibrationProfile:
         kw: dict[str, Any] = {}
 
         def vec3(key: str) -> tuple[float, float, float]:
-            v = [float(x) for x in data[key]]
-            if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"calibration key {key!r} must be 3 finite numbers")
-            return (v[0], v[1], v[2])
+            raw = data[key]
+            ok = isinstance(raw, list) and len(raw) == 3 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                for x in raw)
+            if not ok:
+                raise ValueError(f"key {key!r}: expected a list of 3 finite numbers, got {raw!r:.60}")
+            return (float(raw[0]), float(raw[1]), float(raw[2]))
 
         for key in ("gyro_offset_dps", "gyro_scale", "accel_offset_mps2", "accel_scale",
                     "mag_hard_iron_apm"):
@@ -161,9 +164,13 @@ class CalibrationProfile:
                 kw[key] = vec3(key)
         soft = data.get("mag_soft_iron")
         if soft is not None:
-            m = np.asarray(soft, dtype=float)
+            try:
+                m = np.asarray(soft, dtype=float)
+            except (ValueError, TypeError):
+                m = np.zeros(0)
             if m.shape != (3, 3) or not np.all(np.isfinite(m)):
-                raise ValueError("soft-iron matrix must be 3x3 finite numbers")
+                raise ValueError("key 'mag_soft_iron': expected a 3x3 list of finite numbers, "
+                                 f"got {soft!r:.60}")
             kw["mag_soft_iron"] = tuple(tuple(float(x) for x in row) for row in m)
         compass = data.get("compass")
         if compass is None and ("hard_iron_apm" in data or "soft_iron" in data):
@@ -181,9 +188,19 @@ class CalibrationProfile:
     def load(cls, path: str | Path) -> "CalibrationProfile":
         """Read a profile JSON file; raises ValueError with the file name on bad content."""
         try:
-            data = json.loads(Path(path).read_text())
+            data = json.loads(Path(path).read_bytes().decode("utf-8"))
+        except IsADirectoryError:
+            raise ValueError(f"{path}: is a folder, expected a calibration JSON file") from None
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"{path}: not UTF-8 text, expected a calibration JSON file") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path}: invalid JSON ({exc.msg} at line {exc.lineno}), expected "
+                             "a calibration profile") from None
+        try:
             return cls.from_dict(data)
-        except (OSError, ValueError, TypeError, KeyError) as exc:
+        except (ValueError, TypeError, KeyError) as exc:
             raise ValueError(f"{path}: bad calibration file: {exc}") from exc
 
 

@@ -51,14 +51,22 @@ def run(args: argparse.Namespace) -> int:
         for what, path in (("--truth", args.truth), ("--vcd", args.vcd), ("--flash", args.flash)):
             if path:
                 check_output_file(path, what)
-        # the named files, parsed and validated before the (seconds-long) trajectory build
-        load_scenario(args.scenario)
-        load_grade(args.grade)
-        if args.gps_preset != "none":
-            load_preset(args.gps_preset)
-    except ValueError as exc:           # PathError, ScenarioError, GradeError, PresetError
+    except ValueError as exc:
         print(f"insboard emulate: error: {exc}", file=sys.stderr)
         return 2
+    # the named files, parsed and validated before the (seconds-long) trajectory build
+    for what, name, load in (("--scenario", args.scenario, load_scenario),
+                             ("--grade", args.grade, load_grade),
+                             ("--gps-preset", args.gps_preset, load_preset)):
+        if name == "none" and what == "--gps-preset":
+            continue
+        try:
+            load(name)
+        except ValueError as exc:       # ScenarioError, GradeError, PresetError
+            msg = str(exc)
+            print(f"insboard emulate: error: {msg if name in msg else f'{what} {name}: {msg}'}",
+                  file=sys.stderr)
+            return 2
     cfg = SessionConfig(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
                         seed=args.seed, duration_s=args.duration, speed=args.speed, link=args.link,
                         link_name=args.link_name, gps_link=args.gps_link, truth=args.truth,
