@@ -31,7 +31,10 @@ def make_navigator(config: dict[str, Any] | None = None,
     from host.estimators.compass import CompassCalibration
     from host.navigator import Navigator, NavigatorConfig
 
+    if config is not None and not isinstance(config, dict):
+        raise ValueError(f"navigator config must be a mapping, not {type(config).__name__}")
     kw = dict(config or {})
+    _check_config_types(kw)
     if calibration is not None and calibration.compass is not None and "compass" not in kw:
         kw["compass"] = calibration.compass
     if isinstance(kw.get("compass"), dict):
@@ -40,6 +43,45 @@ def make_navigator(config: dict[str, Any] | None = None,
         return Navigator(NavigatorConfig(**kw))
     except TypeError as exc:
         raise ValueError(f"bad navigator config: {exc}") from None
+
+
+def _check_config_types(kw: dict[str, Any]) -> None:
+    """Plain (JSON) values of a navigator config, e.g. a recording's meta.json: each must have
+    the type of its ``NavigatorConfig`` field (numbers finite, rates > 0), so a bad file is a
+    one-line ValueError naming the key, never a crash inside the filter."""
+    import dataclasses
+
+    from host.navigator import NavigatorConfig
+
+    types = {f.name: str(f.type) for f in dataclasses.fields(NavigatorConfig)}
+
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    for key, v in kw.items():
+        t = types.get(key)
+        if t is None:
+            raise ValueError(f"bad navigator config: unknown key {key!r}")
+        if v is None and "None" in t:
+            continue
+        base = t.split(" | ")[0]
+        if base == "float":
+            ok = number(v) and (v > 0 or not key.endswith("_hz"))
+            want = "a positive number" if key.endswith("_hz") else "a finite number"
+        elif base == "int":
+            ok, want = isinstance(v, int) and not isinstance(v, bool), "an integer"
+        elif base == "bool":
+            ok, want = isinstance(v, bool), "true or false"
+        elif base.startswith("tuple"):
+            n = base.count("float")
+            ok = isinstance(v, (list, tuple)) and len(v) == n and all(number(x) for x in v)
+            want = f"a list of {n} finite numbers"
+        elif base == "str":
+            ok, want = isinstance(v, str), "a string"
+        else:                    # model (a profile name or object), compass (mapping or object)
+            ok, want = not isinstance(v, (bool, int, float, list, tuple)), "a name or a mapping"
+        if not ok:
+            raise ValueError(f"bad navigator config: {key!r} must be {want}, not {v!r:.40}")
 
 
 @dataclass
@@ -317,6 +359,39 @@ def replay_bytes(raw: bytes, navigator: Any, calibration: CalibrationProfile | N
     return pipe
 
 
+def recording_setup(directory: str | Path) -> tuple[CalibrationProfile | None, dict | None]:
+    """The calibration profile and navigator config recorded in ``directory/meta.json``;
+    ValueError (one line, naming the file and key) when they are not what a recording holds."""
+    directory = Path(directory)
+    meta = load_meta(directory)
+    where = directory / "meta.json"
+    options = meta.get("options", {}) if isinstance(meta.get("options"), dict) else {}
+    cal = options.get("calibration")
+    try:
+        calibration = CalibrationProfile.from_dict(cal) if isinstance(cal, dict) else None
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"{where}: options.calibration: {exc}") from None
+    nav_config = options.get("navigator")
+    if nav_config is not None and not isinstance(nav_config, dict):
+        raise ValueError(f"{where}: options.navigator must be a JSON object or null, "
+                         f"not {type(nav_config).__name__}")
+    return calibration, nav_config
+
+
+def _recorded_navigator(directory: Path, factory: Callable[..., Any], nav_config: dict | None,
+                        calibration: CalibrationProfile | None) -> Any:
+    try:
+        return factory(nav_config, calibration)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{directory / 'meta.json'}: options.navigator: {exc}") from None
+
+
+def check_recording(directory: str | Path) -> None:
+    """Everything a replay of ``directory`` will read from meta.json, checked now (ValueError)."""
+    calibration, nav_config = recording_setup(directory)
+    _recorded_navigator(Path(directory), make_navigator, nav_config, calibration)
+
+
 @dataclass
 class ReplayResult:
     out_dir: Path
@@ -338,17 +413,7 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
     raw_path = directory / RAW_NAME
     if not raw_path.is_file():
         raise FileNotFoundError(f"{directory}: no {RAW_NAME} (not a recording directory)")
-    meta = load_meta(directory)
-    options = meta.get("options", {}) if isinstance(meta.get("options"), dict) else {}
-    cal = options.get("calibration")
-    try:
-        calibration = CalibrationProfile.from_dict(cal) if isinstance(cal, dict) else None
-    except (ValueError, TypeError, KeyError) as exc:
-        raise ValueError(f"{directory / 'meta.json'}: options.calibration: {exc}") from None
-    nav_config = options.get("navigator")
-    if nav_config is not None and not isinstance(nav_config, dict):
-        raise ValueError(f"{directory / 'meta.json'}: options.navigator must be a JSON object "
-                         f"or null, not {type(nav_config).__name__}")
+    calibration, nav_config = recording_setup(directory)
     out = Path(out_dir) if out_dir is not None else directory / "replay"
     try:
         raw = raw_path.read_bytes()
@@ -356,10 +421,7 @@ def replay_recording(directory: str | Path, out_dir: str | Path | None = None,
         raise ValueError(f"{raw_path}: cannot read the recording: {exc.strerror or exc}") from None
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    try:
-        nav = navigator_factory(nav_config, calibration)
-    except (ValueError, TypeError) as exc:
-        raise ValueError(f"{directory / 'meta.json'}: options.navigator: {exc}") from None
+    nav = _recorded_navigator(directory, navigator_factory, nav_config, calibration)
     pipe = replay_bytes(raw, nav, calibration, stop=stop)
     est_path = out / ESTIMATES_NAME
     rows = write_estimates_csv(est_path, nav.estimates())

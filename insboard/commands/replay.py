@@ -21,7 +21,7 @@ def _fail(msg: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from host.app import replay_recording
+    from host.app import check_recording, replay_recording
     from host.record import load_meta
     from insboard.paths import PathError, check_input_file, check_output_dir
 
@@ -34,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         check_input_file(rec / "raw.bin", "recording")
         check_output_dir(args.out or rec / "replay", "--out")
         meta = load_meta(rec)
+        check_recording(rec)
     except (PathError, ValueError) as exc:
         return _fail(str(exc))
     from insboard.stopping import stop_on_signals

@@ -72,8 +72,11 @@ def run(args: argparse.Namespace) -> int:
             sensors = SensorSuite(load_trajectory(args.scenario), args.grade, args.seed)
         except (ValueError, OSError, ImportError) as exc:
             return _fail(f"scenario {args.scenario!r}: {exc}")
-    board = Board(BoardConfig(seed=args.seed, netlist=netlist, sensors=sensors, waveforms=True,
-                              trace_transactions=1_000_000))
+    try:
+        board = Board(BoardConfig(seed=args.seed, netlist=netlist, sensors=sensors,
+                                  waveforms=True, trace_transactions=1_000_000))
+    except ValueError as exc:           # e.g. a netlist part with no model
+        return _fail(f"--netlist {args.netlist}: {exc}" if args.netlist else str(exc))
     if args.workload == "firmware":
         from firmware.app import FirmwareImage
 

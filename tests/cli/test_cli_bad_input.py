@@ -231,3 +231,35 @@ def test_path_checks(tmp_path: Path) -> None:
         with pytest.raises(PathError, match="--x"):
             call()
     assert not (tmp_path / "a").exists()
+
+
+@pytest.mark.parametrize("nav,key", [('{"compass": 5}', "compass"),
+                                     ('{"declination_deg": "x"}', "declination_deg"),
+                                     ('{"converged_sigma_m": null}', "converged_sigma_m"),
+                                     ('{"baro_rate_hz": 0}', "baro_rate_hz"),
+                                     ('{"nhc_sigma_mps": 3}', "nhc_sigma_mps"),
+                                     ('{"bogus_key": 1}', "bogus_key")])
+def test_replay_recorded_navigator_config_is_checked(nav: str, key: str, tmp_path: Path,
+                                                     capsys) -> None:
+    rec = _recording(tmp_path / "rec", '{"options": {"navigator": %s}}' % nav)
+    rc, _, err, _ = _cli(["replay", str(rec)], capsys)
+    _one_line_error(rc, err, "meta.json", "options.navigator", repr(key))
+
+
+def test_trace_netlist_part_without_a_model(tmp_path: Path, capsys) -> None:
+    n = tmp_path / "n.txt"
+    n.write_text("spi2 Y0 gyro_x nopart 5.0 hct lcx\n")
+    rc, _, err, _ = _cli(["trace", "--netlist", str(n), "--duration", "0.01",
+                          "--out", str(tmp_path / "t.vcd")], capsys)
+    _one_line_error(rc, err, "--netlist", "no model for part 'nopart'")
+
+
+@pytest.mark.parametrize("content,expect", [(b"\xff\xfe", "not UTF-8"), (b"{", "invalid JSON"),
+                                            (b'{"gyro_offset_dps": 5}', "'gyro_offset_dps'"),
+                                            (b'{"mag_soft_iron": [[1, 2], [3]]}', "3x3")])
+def test_host_calibration_file_messages(content: bytes, expect: str, tmp_path: Path,
+                                        capsys) -> None:
+    f = tmp_path / "cal.json"
+    f.write_bytes(content)
+    rc, _, err, _ = _cli(["host", "--port", "loop://", "--calibration", str(f)], capsys)
+    _one_line_error(rc, err, str(f), expect)

@@ -76,15 +76,19 @@ def _pool_files(root: Path) -> list[str]:
     (root / "cal.json").write_text('{"gyro_offset_dps": [1, "x", 3]}')
     (root / "folder").mkdir()
     raw = stream(3.0)
+    (root / "netlist.txt").write_text("spi2 Y0 gyro_x nopart 5.0 hct lcx\n")
     for name, meta in (("rec", {"options": {}}), ("rec_null", None),
-                       ("rec_bad", {"options": {"navigator": [1], "calibration": {"a": 1}}})):
+                       ("rec_bad", {"options": {"navigator": [1], "calibration": {"a": 1}}}),
+                       ("rec_nav", {"options": {"navigator": {"baro_rate_hz": 0,
+                                                              "declination_deg": "x"}}})):
         d = root / name
         d.mkdir()
         (d / "raw.bin").write_bytes(raw[: len(raw) - 7])
         (d / "meta.json").write_text(json.dumps(meta))
     (root / "rec_dir" / "raw.bin").mkdir(parents=True)
     return ["bin.toml", "bad.toml", "empty.toml", "types.toml", "faults.toml", "scenario.toml",
-            "null.json", "list.json", "cal.json", "folder", "rec", "rec_null", "rec_bad",
+            "null.json", "list.json", "cal.json", "netlist.txt", "folder", "rec", "rec_null",
+            "rec_bad", "rec_nav",
             "rec_dir", "rec/raw.bin", "missing", "missing/deeper.x", "bin.toml/under",
             "-", "", "drive", "thesis", "none", "default"]
 
