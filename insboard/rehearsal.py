@@ -61,6 +61,7 @@ class RehearsalOptions:
     progress: bool = True
     smooth: bool = True
     baro: bool = True                      # baro aiding in the host's filter (off: the thesis's)
+    faults: str | None = None              # fault file for the emulator (insboard/rehearsal_faults)
     emulator_cmd: list[str] | None = None  # override the command (tests); the options are appended
 
 
@@ -71,6 +72,8 @@ def emulator_command(o: RehearsalOptions, truth: Path) -> list[str]:
                   "--link", "pty" if o.link == "pty" else "tcp:0", "--truth", str(truth)]
     if o.duration_s is not None:
         cmd += ["--duration", repr(float(o.duration_s))]
+    if o.faults:
+        cmd += ["--faults", str(o.faults)]
     return cmd
 
 
@@ -215,7 +218,8 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
     out = Path(o.out)
     out.mkdir(parents=True, exist_ok=True)
     truth_path = out / "truth.csv"
-    for stale in (truth_path, gps_truth_path(truth_path)):
+    from emulator.faults import fault_log_path
+    for stale in (truth_path, gps_truth_path(truth_path), fault_log_path(truth_path)):
         if stale.exists():
             stale.unlink()
     cmd = emulator_command(o, truth_path)
@@ -316,6 +320,9 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
              board_s=(pipe.last_t_s - pipe.first_t_s) if pipe.first_t_s is not None else 0.0,
              run={"scenario": o.scenario, "grade": o.grade, "gps_preset": o.gps_preset,
                   "seed": o.seed, "duration_s": o.duration_s, "speed": o.speed, "link": o.link})
+    if o.faults:
+        from insboard.rehearsal_faults import score_run_faults
+        m["faults"] = score_run_faults(out, truth_path, est, truth)
     files: dict[str, Path] = {}
     write_estimates_csv(out / "estimates.csv", est)
     files["estimates"] = out / "estimates.csv"
@@ -328,6 +335,9 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
         plots = {}
     files.update(plots)
     files["report"] = write_report(out / "report.md", m, plots)
+    if o.faults:
+        from insboard.rehearsal_faults import append_report
+        append_report(files["report"], m["faults"])
     metrics_json = json.dumps(_finite(m), indent=2, sort_keys=True)
     (out / "metrics.json").write_text(metrics_json + "\n")
     files["metrics"] = out / "metrics.json"

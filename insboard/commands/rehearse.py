@@ -47,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true", help="skip the RTS smoother")
     parser.add_argument("--no-baro", action="store_true",
                         help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
+    parser.add_argument("--faults", metavar="FILE", default=None,
+                        help="fault file for the emulator (docs/faults.md); scored per fault")
     parser.add_argument("--emulator-cmd", default=None, help=argparse.SUPPRESS)
 
 
@@ -58,9 +60,16 @@ def run(args: argparse.Namespace) -> int:
                             seed=args.seed, duration_s=args.duration, speed=args.speed,
                             out=Path(args.out), json_path=Path(args.json) if args.json else None,
                             link=args.link, progress=not args.no_progress,
-                            smooth=not args.no_smooth, baro=not args.no_baro,
+                            smooth=not args.no_smooth, baro=not args.no_baro, faults=args.faults,
                             emulator_cmd=shlex.split(args.emulator_cmd) if args.emulator_cmd
                             else None)
+    if args.faults:
+        from insboard.rehearsal_faults import check_fault_file
+        try:
+            check_fault_file(args.faults, args.scenario)
+        except ValueError as exc:
+            print(f"insboard rehearse: error: {exc}", file=sys.stderr)
+            return 2
     try:
         res = run_rehearsal(opts)
     except RehearsalError as exc:
@@ -73,6 +82,11 @@ def run(args: argparse.Namespace) -> int:
     print_table(m)
     print(f"wrote {res.out}/report.md, metrics.json, plots and the recording "
           f"({m.get('frames')} frames, {m.get('frames_lost')} lost)")
+    faults = m.get("faults") or []
+    if faults:
+        bad = [f["kind"] for f in faults if not f["applied"]]
+        print(f"faults: {len(faults) - len(bad)} of {len(faults)} applied"
+              + (f"; NOT applied: {', '.join(bad)}" if bad else ""))
     if not m.get("kalman_n"):
         print(f"insboard rehearse: error: no position estimate to score ({m.get('gps_epochs', 0)} "
               f"GPS epochs parsed, {m.get('frames', 0)} frames received)", file=sys.stderr)

@@ -1,0 +1,276 @@
+"""Time-stamped host flags: what the host noticed, and when (for fault detection times).
+
+A flag is ``(t_s, name)`` on the board time base. The built-in host derives them after a run
+from its recording and its estimates (:func:`flags_for_run`), with the same logic a live monitor
+would use (:class:`HealthMonitor` is a ``SampleSink`` plus board-frame observer). Any host can
+report its own: ``flags.csv`` (``t_s,flag``) next to its estimates, or an optional ``flags``
+column in the estimates CSV (names separated by ``;``, empty when none); see docs/faults.md.
+
+Names (the vocabulary the fault scoring understands):
+``gps_rejected`` (a fix failed the filter's gate), ``gps_nis`` (an accepted fix with NIS above
+the chi-square 99.9 % point), ``gps_nofix``, ``gps_gap`` (no fix for > 1.5 s), ``gps_late``
+(a fix arrived > 0.25 s later after its PPS than usual), ``gps_parse_error`` (NMEA/UBX
+checksum or framing errors), ``<part>_stuck`` (gyro_x/gyro_y/gyro_z/accel/pressure: the same
+reading 30 IMU samples (5 baro samples) in a row), ``accel_dead`` (all three axes the same
+value under 0.6 m/s^2: the all-zeros or all-ones words of a part that does not answer),
+``spi_fault`` (the board's spi_faults or
+spi_empty_reads counters rose), ``accel_saturated``, ``imu_vibration`` (accelerometer norm
+std over 0.5 s > 2 m/s^2), ``baro_drift`` (the filter's baro bias moved > 0.5 m in 5 s),
+``mag_anomaly`` (field norm 25 % off its slow average), ``pitot_blocked`` (dP near 0 while the
+GPS speed is > 8 m/s), ``rail_out_of_range`` (5 V rail monitor > 100 mV off), ``board_reset``
+(a hello after the first), ``clock_drift`` (PPS interval on the board clock > 20 ppm off 1 s),
+``link_crc`` / ``link_gap`` (corrupt frames, sequence gaps), ``uart_overrun``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections import deque
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+NIS_ALARM = 22.46            # chi-square, 6 degrees of freedom, 99.9 %
+STUCK_IMU_SAMPLES = 30
+STUCK_BARO_SAMPLES = 5
+ACCEL_FULL_SCALE_MPS2 = 2047 * 0.009576806640625 * 0.999
+VIBRATION_STD_MPS2 = 2.0
+MAG_ANOMALY_FRACTION = 0.25
+PITOT_BLOCKED_PA = 2.0
+PITOT_MIN_SPEED_MPS = 8.0
+RAIL_5V_BAND_MV = 100.0
+CLOCK_PPM_ALARM = 20.0
+GPS_GAP_S = 1.5
+GPS_LATE_S = 0.25
+BARO_BIAS_JUMP_M = 0.5
+HOLD_S = 1.0                 # one flag of a name per second at most
+
+
+class HealthMonitor:
+    """A ``SampleSink`` tap and frame observer that raises flags (``flags``: [(t_s, name)])."""
+
+    def __init__(self) -> None:
+        self.flags: list[tuple[float, str]] = []
+        self._last_flag: dict[str, float] = {}
+        self._prev_gyro: tuple | None = None
+        self._prev_accel: tuple | None = None
+        self._same = [0, 0, 0, 0]           # gyro x, y, z, accel
+        self._norms: deque[float] = deque(maxlen=50)
+        self._mag_avg: float | None = None
+        self._prev_p: float | None = None
+        self._same_p = 0
+        self._speed = 0.0
+        self._pitot_low_since: float | None = None
+        self._last_fix_t: float | None = None
+        self._latencies: list[float] = []
+        self.now = math.nan                  # newest sample time
+        self._status: dict[str, Any] | None = None
+        self._hellos = 0
+        self._last_pps: float | None = None
+
+    def flag(self, t_s: float, name: str) -> None:
+        last = self._last_flag.get(name)
+        if last is not None and t_s - last < HOLD_S:
+            return
+        self._last_flag[name] = t_s
+        self.flags.append((float(t_s), name))
+
+    # ------------------------------------------------------------- samples
+    def on_imu(self, s: Any) -> None:
+        t = s.t_s
+        self.now = t
+        g, a = tuple(s.gyro_b_rps), tuple(s.accel_b_mps2)
+        if self._prev_gyro is not None:
+            for i, name in enumerate(("gyro_x", "gyro_y", "gyro_z")):
+                self._same[i] = self._same[i] + 1 if g[i] == self._prev_gyro[i] else 0
+                if self._same[i] == STUCK_IMU_SAMPLES:
+                    self.flag(t, f"{name}_stuck")
+            self._same[3] = self._same[3] + 1 if a == self._prev_accel else 0
+            if self._same[3] == STUCK_IMU_SAMPLES:
+                self.flag(t, "accel_stuck")
+        self._prev_gyro, self._prev_accel = g, a
+        if a[0] == a[1] == a[2] and abs(a[0]) < 0.6:      # 0x00 / 0xFF words: a dead part
+            self.flag(t, "accel_dead")
+        if max(abs(a[0]), abs(a[1]), abs(a[2])) >= ACCEL_FULL_SCALE_MPS2:
+            self.flag(t, "accel_saturated")
+        self._norms.append(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+        if len(self._norms) == self._norms.maxlen and float(np.std(self._norms)) > VIBRATION_STD_MPS2:
+            self.flag(t, "imu_vibration")
+
+    def on_mag(self, s: Any) -> None:
+        n = float(np.linalg.norm(s.field_b_apm))
+        avg = self._mag_avg
+        if avg is None or not math.isfinite(avg):
+            self._mag_avg = n
+            return
+        if abs(n - avg) > MAG_ANOMALY_FRACTION * avg:
+            self.flag(s.t_s, "mag_anomaly")
+        self._mag_avg = avg + (n - avg) * 0.001          # ~10 s at 100 Hz: slow
+
+    def on_baro(self, s: Any) -> None:
+        p = s.pressure_pa
+        self._same_p = self._same_p + 1 if p == self._prev_p else 0
+        self._prev_p = p
+        if self._same_p == STUCK_BARO_SAMPLES:
+            self.flag(s.t_s, "pressure_stuck")
+
+    def on_pitot(self, s: Any) -> None:
+        if self._speed > PITOT_MIN_SPEED_MPS and s.diff_pressure_pa < PITOT_BLOCKED_PA:
+            if self._pitot_low_since is None:
+                self._pitot_low_since = s.t_s
+            elif s.t_s - self._pitot_low_since > 1.0:
+                self.flag(s.t_s, "pitot_blocked")
+        else:
+            self._pitot_low_since = None
+
+    def on_gps(self, fix: Any) -> None:
+        t = fix.t_s
+        if self._last_fix_t is not None and t - self._last_fix_t > GPS_GAP_S:
+            self.flag(t, "gps_gap")
+        if not fix.has_fix:
+            self.flag(t, "gps_nofix")
+            return
+        self._last_fix_t = t
+        if fix.vel_e_mps is not None:
+            v = np.asarray(fix.vel_e_mps, dtype=float)
+            self._speed = float(np.linalg.norm(v)) if np.all(np.isfinite(v)) else 0.0
+        if math.isfinite(self.now):
+            lat = self.now - t
+            if len(self._latencies) >= 10 and lat > float(np.median(self._latencies)) + GPS_LATE_S:
+                self.flag(t, "gps_late")
+            elif len(self._latencies) < 60:
+                self._latencies.append(lat)
+
+    def on_pseudoranges(self, raw: Any) -> None:
+        pass
+
+    # ------------------------------------------------------------- frames
+    def on_status(self, t_s: float, f: dict[str, Any]) -> None:
+        prev = self._status
+        self._status = dict(f)
+        mv = f.get("rail_5v_mv")
+        if mv is not None and abs(float(mv) - 5000.0) > RAIL_5V_BAND_MV:
+            self.flag(t_s, "rail_out_of_range")
+        if prev is None:
+            return
+        if (f.get("spi_faults", 0) > prev.get("spi_faults", 0)
+                or f.get("spi_empty_reads", 0) > prev.get("spi_empty_reads", 0)):
+            self.flag(t_s, "spi_fault")
+        if (f.get("uart1_overruns", 0) > prev.get("uart1_overruns", 0)
+                or f.get("uart2_overruns", 0) > prev.get("uart2_overruns", 0)):
+            self.flag(t_s, "uart_overrun")
+
+    def on_hello(self, t_s: float, f: dict[str, Any]) -> None:
+        self._hellos += 1
+        if self._hellos > 1:
+            self.flag(t_s, "board_reset")
+        self._status = None                     # counters restart with the firmware
+
+    def on_pps(self, t_s: float) -> None:
+        last, self._last_pps = self._last_pps, t_s
+        if last is None:
+            return
+        dt = t_s - last
+        periods = round(dt)
+        if periods >= 1 and abs(dt - periods) / periods > CLOCK_PPM_ALARM * 1e-6 and abs(dt - periods) < 0.01:
+            self.flag(t_s, "clock_drift")
+
+
+def estimate_flags(est: dict[str, Any]) -> list[tuple[float, str]]:
+    """Flags from the filter's own estimate rows: rejected fixes, NIS alarms, baro bias jumps."""
+    out: list[tuple[float, str]] = []
+    t = np.asarray(est.get("t_s", ()), dtype=float)
+    if not t.size:
+        return out
+    rej = np.asarray(est.get("gps_rejected", np.zeros(t.size)), dtype=float)
+    for i in np.flatnonzero(np.diff(rej) > 0):
+        out.append((float(t[i + 1]), "gps_rejected"))
+    nis = np.asarray(est.get("nis", np.full(t.size, np.nan)), dtype=float)
+    for i in np.flatnonzero(np.nan_to_num(nis, nan=0.0) > NIS_ALARM):
+        out.append((float(t[i]), "gps_nis"))
+    bias = np.asarray(est.get("baro_bias_m", np.full(t.size, np.nan)), dtype=float)
+    conv = est.get("converged")
+    if conv is not None and len(conv) == t.size:        # the filter's own convergence only
+        bias = np.where(np.asarray(conv, dtype=bool), bias, np.nan)
+    if np.isfinite(bias).any() and t.size > 1:
+        step = max(1, int(round(5.0 / max(float(np.median(np.diff(t))), 1e-3))))
+        jump = np.abs(bias[step:] - bias[:-step])
+        last = -math.inf
+        for i in np.flatnonzero(np.nan_to_num(jump, nan=0.0) > BARO_BIAS_JUMP_M):
+            if t[i + step] - last >= HOLD_S:
+                out.append((float(t[i + step]), "baro_drift"))
+                last = t[i + step]
+    return out
+
+
+def flags_from_recording(raw: bytes) -> list[tuple[float, str]]:
+    """Replay the recorded link bytes through ingest into a :class:`HealthMonitor`."""
+    from host.ingest import Ingest
+    from protocol_spec.codec import Decoder, Frame
+
+    mon = HealthMonitor()
+    ing = Ingest(mon)
+    gps_err_keys = None
+    gps_errs = 0
+    pending: set[str] = set()          # link trouble, stamped with the next frame's time
+    for ev in Decoder().feed(raw):
+        if not isinstance(ev, Frame):
+            pending.add("link_gap" if hasattr(ev, "missing") else "link_crc")
+            continue
+        status, hello = ing.last_status, ing.last_hello
+        ing.on_event(ev)
+        last_us = getattr(ing.clock, "_last_us", None)       # this frame's unwrapped board time
+        t = last_us * 1e-6 if last_us is not None else ev.t_us / 1e6
+        while pending:
+            mon.flag(t, pending.pop())
+        if ing.last_status is not status:
+            mon.on_status(t, ing.last_status)
+        if ing.last_hello is not hello:
+            mon.on_hello(t, ing.last_hello)
+        if ev.name == "gps_pps":
+            mon.on_pps(ev.t_us / 1e6)            # the captured edge, board clock
+        elif ev.name == "gps_bytes":
+            c = ing.gps.counters
+            if gps_err_keys is None:
+                gps_err_keys = [k for k in ("nmea_bad", "ubx_bad", "bytes_discarded") if k in c]
+            n = sum(int(c.get(k, 0)) for k in gps_err_keys)
+            if n > gps_errs:
+                mon.flag(t, "gps_parse_error")
+            gps_errs = n
+    ing.finish()
+    return mon.flags
+
+
+def flags_for_run(raw: bytes, est: dict[str, Any]) -> list[tuple[float, str]]:
+    """All flags of the built-in host for one run, time-sorted."""
+    return sorted(flags_from_recording(raw) + estimate_flags(est))
+
+
+def write_flags(path: str | Path, flags: Iterable[tuple[float, str]]) -> None:
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "flag"])
+        for t, name in flags:
+            w.writerow([f"{t:.6f}", name])
+
+
+def read_flags(path: str | Path) -> list[tuple[float, str]]:
+    """``flags.csv`` (``t_s,flag``) or an estimates CSV with a ``flags`` column (``a;b``)."""
+    out: list[tuple[float, str]] = []
+    with Path(path).open(newline="", encoding="utf-8") as fh:
+        rd = csv.DictReader(fh)
+        col = "flag" if rd.fieldnames and "flag" in rd.fieldnames else "flags"
+        for row in rd:
+            names = (row.get(col) or "").strip()
+            if not names:
+                continue
+            try:
+                t = float(row["t_s"])
+            except (KeyError, TypeError, ValueError):
+                continue
+            if not math.isfinite(t):
+                continue
+            out.extend((t, n.strip()) for n in names.split(";") if n.strip())
+    return sorted(out)
