@@ -68,6 +68,7 @@ class BoardConfig:
     part_factories: dict[str, Callable[[SlotSpec], object]] | None = None
     sensor_refresh_ns: int = 1_000_000              # refresh part inputs at most once per 1 ms
     rail_noise: bool = True
+    ideal_supply: bool = False                      # rails exactly nominal, no noise (perfect grade)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -125,7 +126,8 @@ class Board:
         self.netlist = load_netlist(cfg.netlist)
         self.recorder = TraceRecorder(cfg.trace_transactions, waveforms=cfg.waveforms)
         self.sensors: SensorSource = cfg.sensors if cfg.sensors is not None else ScriptedSensors()
-        self.rails = Rails(cfg.seed, noise=cfg.rail_noise)
+        self.rails = Rails(cfg.seed, noise=cfg.rail_noise and not cfg.ideal_supply,
+                           tolerance=not cfg.ideal_supply)
         self.mag = MagLoops(cfg.seed)
         self.pitot = PitotFrontEnd(cfg.seed)
         self._epoch_ns = self.sched.now_ns
@@ -153,6 +155,8 @@ class Board:
             self.parts[spec.name] = part
             self._updaters[spec.name] = _updater_for(spec, part)
             self._updated[spec.name] = None
+            if hasattr(part, "refresh_inputs"):      # a part that samples its inputs by itself
+                part.refresh_inputs = self._refresher(spec.name, part)
             bus = self.spi1_bus if spec.bus == "spi1" else self.spi2_bus
             idx = spec.index if spec.index is not None else 0
             bus.attach(idx, SlotRuntime(spec, part, via_decoder=spec.index is not None))
@@ -411,6 +415,17 @@ class Board:
         self._updaters[name](rt.slave, inp, t_ns / NS_PER_S)
         if rt.has_supply:
             rt.slave.supply_v = self._supply_v[0 if rt.spec.supply_v > 4.0 else 1]
+
+    def _refresher(self, name: str, part: object) -> Callable[[int], None]:
+        """``part.refresh_inputs``: its physical inputs as of ``t_ns`` (the SCP1000 calls it when
+        it completes a conversion, so each reading carries its own conversion's inputs rather
+        than those of the last SPI access, up to 0.11 s older)."""
+        def refresh(t_ns: int) -> None:
+            inp = self.inputs(t_ns)
+            if self._updated[name] is not inp:
+                self._updated[name] = inp
+                self._updaters[name](part, inp, t_ns / NS_PER_S)
+        return refresh
 
     def _vref(self, t_ns: int) -> float:
         return self.rails.v3v3(t_ns / NS_PER_S)

@@ -35,8 +35,8 @@ DETECTED_BY: dict[str, tuple[str, ...]] = {
     "gps_drift": _GPS_FILTER,
     "gps_jam": ("gps_nofix", "gps_gap"),
     "gps_delay": ("gps_late",),
-    "gyro_bias_step": _GPS_FILTER,
-    "accel_bias_step": _GPS_FILTER,
+    "gyro_bias_step": _GPS_FILTER + ("gyro_bias_jump",),
+    "accel_bias_step": _GPS_FILTER + ("accel_bias_jump",),
     "sensor_stuck": (),                       # per part: "<part>_stuck"
     "spi_dead": ("spi_fault", "accel_dead"),
     "vibration": ("imu_vibration", "accel_saturated"),

@@ -15,9 +15,11 @@ reading 30 IMU samples (5 baro samples) in a row), ``accel_dead`` (all three axe
 value under 0.6 m/s^2: the all-zeros or all-ones words of a part that does not answer),
 ``spi_fault`` (the board's spi_faults or
 spi_empty_reads counters rose), ``accel_saturated``, ``imu_vibration`` (accelerometer norm
-std over 0.5 s > 2 m/s^2), ``baro_drift`` (the filter's baro bias moved > 0.5 m in 5 s),
-``mag_anomaly`` (field norm 25 % off its slow average), ``pitot_blocked`` (dP near 0 while the
-GPS speed is > 8 m/s), ``rail_out_of_range`` (5 V rail monitor > 100 mV off), ``board_reset``
+std over 0.5 s > 2 m/s^2), ``baro_drift`` (baro height minus the filter's height > 2 m off its
+30 s median), ``gyro_bias_jump`` / ``accel_bias_jump`` (the filter's bias estimate moved more
+than 0.2 deg/s / 0.05 m/s^2 in 10 s; filter flags count only once it has converged),
+``mag_anomaly`` (field norm 15 % off its slow average), ``pitot_blocked`` (dP under 2 Pa or a
+twentieth of 1/2 rho v^2 while the GPS speed v is > 8 m/s), ``rail_out_of_range`` (5 V rail monitor > 100 mV off), ``board_reset``
 (a hello after the first), ``clock_drift`` (PPS interval on the board clock > 20 ppm off 1 s),
 ``link_crc`` / ``link_gap`` (corrupt frames, sequence gaps), ``uart_overrun``.
 """
@@ -37,14 +39,17 @@ STUCK_IMU_SAMPLES = 30
 STUCK_BARO_SAMPLES = 5
 ACCEL_FULL_SCALE_MPS2 = 2047 * 0.009576806640625 * 0.999
 VIBRATION_STD_MPS2 = 2.0
-MAG_ANOMALY_FRACTION = 0.25
-PITOT_BLOCKED_PA = 2.0
+MAG_ANOMALY_FRACTION = 0.15
+PITOT_BLOCKED_PA = 2.0              # or a tenth of the dynamic pressure the GPS speed implies
+AIR_DENSITY_KGPM3 = 1.2
 PITOT_MIN_SPEED_MPS = 8.0
 RAIL_5V_BAND_MV = 100.0
 CLOCK_PPM_ALARM = 20.0
 GPS_GAP_S = 1.5
 GPS_LATE_S = 0.25
-BARO_BIAS_JUMP_M = 0.5
+BARO_RESIDUAL_JUMP_M = 2.0          # baro height - filter height off its 30 s median
+GYRO_BIAS_JUMP_DPS = 0.2            # the filter's bias estimates moving this much in 10 s
+ACCEL_BIAS_JUMP_MPS2 = 0.05
 HOLD_S = 1.0                 # one flag of a name per second at most
 
 
@@ -117,7 +122,8 @@ class HealthMonitor:
             self.flag(s.t_s, "pressure_stuck")
 
     def on_pitot(self, s: Any) -> None:
-        if self._speed > PITOT_MIN_SPEED_MPS and s.diff_pressure_pa < PITOT_BLOCKED_PA:
+        low = max(PITOT_BLOCKED_PA, 0.05 * AIR_DENSITY_KGPM3 * self._speed ** 2)
+        if self._speed > PITOT_MIN_SPEED_MPS and s.diff_pressure_pa < low:
             if self._pitot_low_since is None:
                 self._pitot_low_since = s.t_s
             elif s.t_s - self._pitot_low_since > 1.0:
@@ -190,18 +196,58 @@ def estimate_flags(est: dict[str, Any]) -> list[tuple[float, str]]:
     nis = np.asarray(est.get("nis", np.full(t.size, np.nan)), dtype=float)
     for i in np.flatnonzero(np.nan_to_num(nis, nan=0.0) > NIS_ALARM):
         out.append((float(t[i]), "gps_nis"))
-    bias = np.asarray(est.get("baro_bias_m", np.full(t.size, np.nan)), dtype=float)
     conv = est.get("converged")
-    if conv is not None and len(conv) == t.size:        # the filter's own convergence only
-        bias = np.where(np.asarray(conv, dtype=bool), bias, np.nan)
-    if np.isfinite(bias).any() and t.size > 1:
-        step = max(1, int(round(5.0 / max(float(np.median(np.diff(t))), 1e-3))))
-        jump = np.abs(bias[step:] - bias[:-step])
-        last = -math.inf
-        for i in np.flatnonzero(np.nan_to_num(jump, nan=0.0) > BARO_BIAS_JUMP_M):
-            if t[i + step] - last >= HOLD_S:
-                out.append((float(t[i + step]), "baro_drift"))
-                last = t[i + step]
+    ok = np.asarray(conv, dtype=bool) if conv is not None and len(conv) == t.size else np.ones(t.size, bool)
+    dt = max(float(np.median(np.diff(t))), 1e-3) if t.size > 1 else 0.1
+    if "baro_alt_m" in est and "alt_m" in est:
+        r = np.asarray(est["baro_alt_m"], float) - np.asarray(est["alt_m"], float)
+        r = np.where(ok, r, np.nan)
+        out += _jumps(t, r, int(round(30.0 / dt)), BARO_RESIDUAL_JUMP_M, "baro_drift", median=True)
+    for key, lim, name in (("gyro_bias_b_rps", math.radians(GYRO_BIAS_JUMP_DPS), "gyro_bias_jump"),
+                           ("accel_bias_b_mps2", ACCEL_BIAS_JUMP_MPS2, "accel_bias_jump")):
+        b = est.get(key)
+        if b is None:
+            continue
+        b = np.asarray(b, float).reshape(t.size, -1)
+        for axis in range(b.shape[1]):
+            out += _jumps(t, np.where(ok, b[:, axis], np.nan), int(round(10.0 / dt)), lim, name)
+    return sorted(set(out))
+
+
+def _jumps(t: np.ndarray, x: np.ndarray, lag: int, limit: float, name: str,
+           median: bool = False) -> list[tuple[float, str]]:
+    """Flags where ``x`` moved more than ``limit`` from its value ``lag`` rows earlier (or from
+    the median of the ``lag`` rows before); one per ``HOLD_S``."""
+    out: list[tuple[float, str]] = []
+    if lag < 1 or t.size <= lag or not np.isfinite(x).any():
+        return out
+    if median:
+        ref = _trailing_median(x, lag)
+    else:
+        ref = np.full(t.size, np.nan)
+        ref[lag:] = x[:-lag]
+    d = np.abs(x - ref)
+    last = -math.inf
+    for i in np.flatnonzero(np.nan_to_num(d, nan=0.0) > limit):
+        if t[i] - last >= HOLD_S:
+            out.append((float(t[i]), name))
+            last = t[i]
+    return out
+
+
+def _trailing_median(x: np.ndarray, lag: int) -> np.ndarray:
+    """Median of the ``lag`` values before each row (NaN-aware), computed every 10 rows."""
+    import warnings
+
+    out = np.full(x.size, np.nan)
+    step = 10
+    for i in range(lag, x.size, step):
+        w = x[i - lag:i]
+        if np.isfinite(w).sum() > lag // 2:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                out[i:i + step] = np.nanmedian(w)
+    return out
     return out
 
 

@@ -123,7 +123,9 @@ class Session:
         self.duration_s = min(cfg.duration_s, end) if cfg.duration_s else end
         try:
             # no Transaction objects unless a trace is written (--vcd): the bus only counts
+            ideal = bool(getattr(getattr(self.sensors, "grade", None), "error_free", False))
             self.board = Board(BoardConfig(seed=cfg.seed, sensors=self.sensors, gps=self.gps,
+                                           ideal_supply=ideal,
                                            flash_path=cfg.flash, waveforms=bool(cfg.vcd),
                                            trace_transactions=10_000 if cfg.vcd else 0))
         except Exception as exc:  # noqa: BLE001 - e.g. a --flash file that is not a flash image

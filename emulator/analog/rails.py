@@ -6,7 +6,8 @@ regulator: (9 ± 0.45) V (±5 %) + w(t)·60 µV. The static error is drawn unifo
 tolerance at every power-up (``power_cycle``; the n-th power-up of a seed is repeatable); the
 noise is a fresh N(0, σ²) sample per reading, except that readings of one rail at the same
 ``t_s`` return the same value (the gyros and the ADC see one voltage at one instant).
-``droop_v`` (the ``rail_droop`` fault hook): volts each rail sags below its static value.
+``tolerance=False`` and ``noise=False``: ideal supplies (the perfect grade). ``droop_v`` (the
+``rail_droop`` fault hook): volts each rail sags below its static value.
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ _BLOCK = 4096
 class Rails:
     """Seeded rail voltages; ``v5(t_s)``, ``v3v3(t_s)``, ``v9(t_s)`` in volts."""
 
-    def __init__(self, seed: int, *, noise: bool = True) -> None:
+    def __init__(self, seed: int, *, noise: bool = True, tolerance: bool = True) -> None:
         self.seed = int(seed)
         self.noise = noise
+        self.tolerance = tolerance      # False: every rail exactly nominal (an ideal supply)
         self._static_rng = rng(self.seed, "rails/static")
         self._noise_rng = rng(self.seed, "rails/noise")
         self._rows: list[list[float]] = []          # the current noise block, as plain floats
@@ -43,7 +45,7 @@ class Rails:
     def power_cycle(self) -> None:
         """A new power-up: draw each rail's static error within its tolerance."""
         draw = self._static_rng.uniform(-1.0, 1.0, size=3)
-        self.static_v = {name: NOMINAL_V[name] + TOLERANCE_V[name] * float(d)
+        self.static_v = {name: NOMINAL_V[name] + (TOLERANCE_V[name] * float(d) if self.tolerance else 0.0)
                          for name, d in zip(_ORDER, draw)}
         self._last_t = [None, None, None]
         self.power_ups += 1

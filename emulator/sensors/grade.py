@@ -48,6 +48,13 @@ class Grade:
     mag: Mapping[str, float]
     source: str = ""
 
+    @property
+    def error_free(self) -> bool:
+        """Every error figure is 0 (the ``perfect`` grade): the board then gets ideal supplies
+        too, so the wire carries the truth (up to the parts' quantisation)."""
+        return all(v == 0 for sec in SECTIONS for k, v in getattr(self, sec).items()
+                   if k not in _POSITIVE)
+
 
 def builtin_grades() -> list[str]:
     return builtin_stems(GRADES_DIR)
