@@ -30,8 +30,9 @@ def _enu(pos_e: np.ndarray, lat0: float, lon0: float, h0: float) -> np.ndarray:
 
 
 def write_plots(out_dir: str | Path, estimates: Mapping[str, np.ndarray], truth: Truth,
-                scores: Scores) -> dict[str, Path]:
-    """Write the four PNGs into ``out_dir``; returns ``{name: path}``."""
+                scores: Scores, label: str = "Kalman") -> dict[str, Path]:
+    """Write the four PNGs into ``out_dir``; returns ``{name: path}``. ``label`` names the
+    estimates (the built-in host's Kalman filter, or any host's estimates)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     s = scores.series
@@ -45,7 +46,7 @@ def write_plots(out_dir: str | Path, estimates: Mapping[str, np.ndarray], truth:
     g = _enu(s.get("gps_pos_e_m", np.zeros((0, 3))), lat0, lon0, h0)
     ax.plot(g[:, 0], g[:, 1], ".", ms=3, color="tab:orange", label="GPS")
     k = _enu(estimates["pos_e_m"], lat0, lon0, h0)
-    ax.plot(k[:, 0], k[:, 1], "-", lw=0.9, color="tab:blue", label="Kalman")
+    ax.plot(k[:, 0], k[:, 1], "-", lw=0.9, color="tab:blue", label=label)
     ax.set(xlabel="east [m]", ylabel="north [m]", title="Trajectory (local ENU)")
     ax.axis("equal")
     ax.grid(alpha=0.3)
@@ -55,7 +56,7 @@ def write_plots(out_dir: str | Path, estimates: Mapping[str, np.ndarray], truth:
     fig, ax = plt.subplots(figsize=(8, 4))
     if len(s.get("gps_t_s", [])):
         ax.plot(s["gps_t_s"], s["gps_err_m"], ".", ms=3, color="tab:orange", label="GPS")
-    ax.plot(t, s["kalman_err_m"], "-", lw=0.9, color="tab:blue", label="Kalman")
+    ax.plot(t, s["kalman_err_m"], "-", lw=0.9, color="tab:blue", label=label)
     if "smoothed_err_m" in s:
         ax.plot(s["smoothed_t_s"], s["smoothed_err_m"], "-", lw=0.9, color="tab:green",
                 label="smoothed")
@@ -66,11 +67,11 @@ def write_plots(out_dir: str | Path, estimates: Mapping[str, np.ndarray], truth:
 
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(truth.t_s, np.mod(truth.yaw_deg, 360.0), "k-", lw=1.0, label="truth")
-    for key, style, label in (("yaw_deg", "tab:blue", "Kalman yaw"),
-                              ("heading_true_deg", "tab:purple", "compass (true)")):
+    for key, style, name in (("yaw_deg", "tab:blue", f"{label} yaw"),
+                             ("heading_true_deg", "tab:purple", "compass (true)")):
         if key in estimates:
             ax.plot(t, np.mod(np.asarray(estimates[key], dtype=float), 360.0), ".", ms=1.5,
-                    color=style, label=label)
+                    color=style, label=name)
     ax.set(xlabel="board time [s]", ylabel="heading [deg]", ylim=(0, 360), title="Heading")
     ax.grid(alpha=0.3)
     ax.legend()
@@ -82,7 +83,7 @@ def write_plots(out_dir: str | Path, estimates: Mapping[str, np.ndarray], truth:
         ax.plot(s["gps_t_s"], altitude_of(s["gps_pos_e_m"]), ".", ms=3, color="tab:orange",
                 label="GPS")
     ax.plot(t, s.get("kalman_alt_m", altitude_of(estimates["pos_e_m"])), "-", lw=0.9,
-            color="tab:blue", label="Kalman")
+            color="tab:blue", label=label)
     if "baro_alt_m" in s:
         ax.plot(t, s["baro_alt_m"], "-", lw=0.9, color="tab:red", label="baro")
     ax.set(xlabel="board time [s]", ylabel="height [m]", title="Altitude")

@@ -5,8 +5,12 @@ A recording directory holds ``raw.bin`` (the link bytes exactly as read, in orde
 a replay needs nothing else — and final counters) and ``estimates.csv``.
 
 Estimate CSVs are written with Python's shortest round-trip float repr, so equal arrays give
-byte-identical files and reading a file back gives bit-identical floats. Column naming: a 1-D
-array ``k`` → ``k``; (N, m) → ``k.0 … k.{m-1}``; (N, m, n) → ``k.00 … k.{m-1}{n-1}``.
+byte-identical files and reading a file back gives bit-identical floats. They are instances of
+the estimates format (docs/estimates.md, host/estimates_io.py): a 1-D array ``k`` → ``k``; an
+(N, 3) vector ``<q>_<e|b>_<unit>`` → ``<q>_x_<e|b>_<unit>`` … (``pos_e_m`` → ``pos_x_e_m``);
+the position covariance ``pos_cov_e_m2`` → ``cov_xx_e_m2, cov_xy_e_m2, …`` (upper triangle);
+``converged`` with ``ins_valid`` → ``nav_mode`` (0 aligning, 1 converging, 2 navigating); other
+arrays (N, m) → ``k.0 … k.{m-1}``, (N, m, n) → ``k.00 … k.{m-1}{n-1}``.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from host.estimates_io import COV_ARRAY, COV_ECEF, COV_PAIRS, nav_mode_codes, vector_names
 
 RAW_NAME = "raw.bin"
 META_NAME = "meta.json"
@@ -70,11 +76,22 @@ def write_estimates_csv(path: str | Path, estimates: Any) -> int:
     n = len(cols.get("t_s", next(iter(cols.values()))))
     names: list[str] = []
     flat: list[np.ndarray] = []
+    if "converged" in cols and "ins_valid" in cols and len(cols["converged"]) == n:
+        cols = {("nav_mode" if k == "converged" else k):
+                (nav_mode_codes(cols["ins_valid"], v) if k == "converged" else v)
+                for k, v in cols.items()}
     for k, arr in cols.items():
         if len(arr) != n:
             write_estimates_csv(path.with_name(f"{path.stem}_{k}.csv"), {k: arr})
             continue
-        if arr.ndim == 1:
+        axes = vector_names(k) if arr.ndim == 2 and arr.shape[1] == 3 else None
+        if axes is not None:
+            names += axes
+            flat += [arr[:, i] for i in range(3)]
+        elif k == COV_ARRAY and arr.shape[1:] == (3, 3):
+            names += list(COV_ECEF)
+            flat += [arr[:, i, j] for i, j in COV_PAIRS]
+        elif arr.ndim == 1:
             names.append(k)
             flat.append(arr)
         elif arr.ndim == 2:
@@ -97,18 +114,35 @@ def write_estimates_csv(path: str | Path, estimates: Any) -> int:
 
 
 def read_estimates_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Inverse of :func:`write_estimates_csv` (float64 arrays, regrouped by column name)."""
+    """Inverse of :func:`write_estimates_csv` (float64 arrays, regrouped by column name;
+    ``nav_mode`` comes back as ``converged``, the covariance symmetric)."""
     text = Path(path).read_text().splitlines()
     if not text or not text[0].strip():
         return {}
     names = text[0].split(",")
     data = np.array([[float(v) for v in line.split(",")] for line in text[1:] if line],
                     dtype=float).reshape(-1, len(names))
+    out: dict[str, np.ndarray] = {}
+    index = {name: i for i, name in enumerate(names)}
+    if set(COV_ECEF) <= index.keys():
+        cov = np.empty((len(data), 3, 3))
+        for (i, j), name in zip(COV_PAIRS, COV_ECEF):
+            cov[:, i, j] = cov[:, j, i] = data[:, index[name]]
+        out[COV_ARRAY] = cov
     groups: dict[str, list[tuple[str, int]]] = {}
     for idx, name in enumerate(names):
+        if name in COV_ECEF:
+            continue
+        if name == "nav_mode":
+            out["converged"] = (data[:, idx] == 2).astype(float)
+            continue
+        parts = name.split("_")
+        if len(parts) >= 4 and parts[-3] in ("x", "y", "z") and parts[-2] in ("e", "b"):
+            base = "_".join(parts[:-3] + parts[-2:])
+            groups.setdefault(base, []).append((str("xyz".index(parts[-3])), idx))
+            continue
         base, _, sub = name.partition(".")
         groups.setdefault(base, []).append((sub, idx))
-    out: dict[str, np.ndarray] = {}
     for base, subs in groups.items():
         if len(subs) == 1 and subs[0][0] == "":
             out[base] = data[:, subs[0][1]]

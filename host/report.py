@@ -25,7 +25,21 @@ def _f(x: Any, digits: int = 4) -> str:
 def table_rows(m: Mapping[str, Any]) -> list[tuple[str, str, str]]:
     """(quantity, this run, thesis) rows shared by the report and the console table."""
     t = THESIS_TABLE1
-    rows = [
+    rows = []
+    if m.get("host_cmd"):
+        rows.append(("Host program (exit status, how it ended, wall time)",
+                     f"`{m['host_cmd']}` ({m.get('host_exit_status')}, {m.get('host_ending')}, "
+                     f"{_f(m.get('host_wall_s'), 1)} s)", "–"))
+    rows += [
+        ("Estimates mean / max / p95 error, all scored rows [m]",
+         f"{_f(m.get('estimate_mean_m'))} / {_f(m.get('estimate_max_m'))} / "
+         f"{_f(m.get('estimate_p95_m'))}", "–"),
+        ("Estimates max error when converged (nav_mode or own σ) [m]",
+         _f(m.get("estimate_max_converged_m")), "–"),
+        ("Estimate rows scored / read (bad time, out of order, outside truth)",
+         f"{m.get('estimate_n', '–')} / {m.get('estimate_rows', '–')} "
+         f"({m.get('estimate_rows_bad_time', '–')}, {m.get('estimate_rows_out_of_order', '–')}, "
+         f"{m.get('estimate_rows_outside_truth', '–')})", "–"),
         ("GPS mean error [m]", _f(m.get("gps_mean_m")), _f(t["gps_mean_m"])),
         ("GPS max error [m]", _f(m.get("gps_max_m")), _f(t["gps_max_m"])),
         ("Kalman mean error, whole run [m]", _f(m.get("kalman_mean_m")), _f(t["kalman_mean_m"])),

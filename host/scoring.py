@@ -189,6 +189,20 @@ class Scores:
     series: dict[str, np.ndarray]   # for plots: errors vs time etc.
 
 
+def score_gps(fixes: Sequence[GpsFix], truth: Truth,
+              gps_truth_err_e_m: np.ndarray | None = None) -> Scores:
+    """The ``gps_*`` figures: the host's decoded fixes at their epoch times (and the
+    receiver's own error from the truth's GPS file, when given)."""
+    m: dict[str, Any] = {}
+    gt, gpos = fixes_to_arrays(fixes)
+    gerr = np.linalg.norm(position_errors(gt, gpos, truth), axis=1) if len(gt) else np.zeros(0)
+    s = stats(gerr)
+    m.update(gps_mean_m=s["mean"], gps_max_m=s["max"], gps_rms_m=s["rms"], gps_n=s["n"])
+    if gps_truth_err_e_m is not None and len(gps_truth_err_e_m):
+        m["gps_receiver_mean_m"] = stats(np.linalg.norm(gps_truth_err_e_m, axis=1))["mean"]
+    return Scores(m, {"gps_t_s": gt, "gps_err_m": gerr, "gps_pos_e_m": gpos})
+
+
 def score(estimates: Mapping[str, np.ndarray], truth: Truth, fixes: Sequence[GpsFix] = (),
           smoothed: Mapping[str, np.ndarray] | None = None,
           gps_truth_err_e_m: np.ndarray | None = None, settle_s: float = SETTLE_S) -> Scores:
@@ -228,13 +242,9 @@ def score(estimates: Mapping[str, np.ndarray], truth: Truth, fixes: Sequence[Gps
         m.update(kalman_mean_converged_m=math.nan, kalman_max_converged_m=math.nan,
                  kalman_converged_n=0, converged_after_s=math.nan)
 
-    gt, gpos = fixes_to_arrays(fixes)
-    gerr = np.linalg.norm(position_errors(gt, gpos, truth), axis=1) if len(gt) else np.zeros(0)
-    series.update(gps_t_s=gt, gps_err_m=gerr, gps_pos_e_m=gpos)
-    s = stats(gerr)
-    m.update(gps_mean_m=s["mean"], gps_max_m=s["max"], gps_rms_m=s["rms"], gps_n=s["n"])
-    if gps_truth_err_e_m is not None and len(gps_truth_err_e_m):
-        m["gps_receiver_mean_m"] = stats(np.linalg.norm(gps_truth_err_e_m, axis=1))["mean"]
+    gps = score_gps(fixes, truth, gps_truth_err_e_m)
+    m.update(gps.metrics)
+    series.update(gps.series)
 
     if smoothed is not None and "pos_e_m" in smoothed:
         st = np.asarray(smoothed.get("t_s", t), dtype=float)
@@ -285,3 +295,106 @@ def score(estimates: Mapping[str, np.ndarray], truth: Truth, fixes: Sequence[Gps
     m["outages"] = drift
     m["outage_drift_end_m"] = drift[-1]["horizontal_end_m"] if drift else math.nan
     return Scores(m, series)
+
+
+# -- any host's estimates file (host/estimates_io.py): the ``estimate_*`` figures ---------------
+
+CONVERGED_SIGMA_M = 2.5   # = NavigatorConfig.converged_sigma_m: the built-in filter's criterion
+SCORED_COLUMNS = ("t_s", "err_m", "err_h_m", "err_v_m", "nees_pos", "converged")
+
+
+@dataclass
+class RowScores:
+    """Per scored row (``OUT/scored.csv``): 3-D, horizontal and vertical (up, signed) error,
+    position NEES (NaN without a covariance) and converged (1/0, NaN when unknown)."""
+
+    t_s: np.ndarray
+    err_m: np.ndarray
+    err_h_m: np.ndarray
+    err_v_m: np.ndarray
+    nees_pos: np.ndarray
+    converged: np.ndarray
+
+
+def converged_rows(table: Any, sigma_limit_m: float = CONVERGED_SIGMA_M) -> np.ndarray | None:
+    """The program's ``nav_mode`` claim, else its own 3-D σ under ``sigma_limit_m`` (the
+    built-in filter's rule), else None (unknown)."""
+    if table.nav_mode is not None:
+        return table.nav_mode == 2
+    if table.cov_e_m2 is not None:
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(np.trace(table.cov_e_m2, axis1=1, axis2=2)) <= sigma_limit_m
+    return None
+
+
+def score_table(table: Any, truth: Truth) -> tuple[dict[str, Any], RowScores]:
+    """``estimate_*`` metrics and per-row scores of an EstimateTable against the truth.
+
+    Scored rows: a finite position at a time inside the truth's span (the truth is interpolated
+    at each ``t_s``). Every optional column present is scored: velocity (3-D error), roll,
+    pitch, yaw (wrapped), NEES with a covariance."""
+    m: dict[str, Any] = {}
+    t = np.asarray(table.t_s, dtype=float)
+    has_pos = np.all(np.isfinite(table.pos_e_m), axis=1)
+    inside = in_span(t, truth) if len(truth.t_s) else np.zeros(len(t), bool)
+    rows = has_pos & inside
+    ts, pos = t[rows], table.pos_e_m[rows]
+    err = pos - interp_rows(ts, truth.t_s, truth.pos_e_m).reshape(-1, 3)
+    lat = np.interp(ts, truth.t_s, truth.lat_deg)
+    lon = np.interp(ts, truth.t_s, truth.lon_deg)
+    enu = to_enu(err, lat, lon) if len(ts) else np.zeros((0, 3))
+    e3 = np.linalg.norm(err, axis=1)
+    conv_all = converged_rows(table)
+    conv = conv_all[rows].astype(float) if conv_all is not None else np.full(len(ts), np.nan)
+    nv = nees(err, table.cov_e_m2[rows]) if table.cov_e_m2 is not None else np.full(len(ts), np.nan)
+    rs = RowScores(ts, e3, np.hypot(enu[:, 0], enu[:, 1]), enu[:, 2], nv, conv)
+    s = stats(e3)
+    m.update(estimate_mean_m=s["mean"], estimate_max_m=s["max"], estimate_p95_m=s["p95"],
+             estimate_rms_m=s["rms"], estimate_n=s["n"],
+             estimate_h_mean_m=stats(rs.err_h_m)["mean"], estimate_h_max_m=stats(rs.err_h_m)["max"],
+             estimate_v_mean_m=stats(np.abs(rs.err_v_m))["mean"],
+             estimate_v_max_m=stats(rs.err_v_m)["max"],
+             estimate_first_t_s=float(ts[0]) if len(ts) else math.nan,
+             estimate_rows=int(table.rows_read), estimate_rows_bad_time=int(table.rows_bad_time),
+             estimate_rows_out_of_order=int(table.rows_out_of_order),
+             estimate_rows_no_position=int((~has_pos).sum()),
+             estimate_rows_outside_truth=int((has_pos & ~inside).sum()),
+             estimate_position_form=table.position_form)
+    ok = conv == 1.0
+    s = stats(e3[ok]) if conv_all is not None else stats(np.zeros(0))
+    m.update(estimate_max_converged_m=s["max"], estimate_mean_converged_m=s["mean"],
+             estimate_converged_n=s["n"],
+             estimate_converged_from="nav_mode" if table.nav_mode is not None else
+             "sigma" if table.cov_e_m2 is not None else None)
+    if table.cov_e_m2 is not None:
+        finite = nv[np.isfinite(nv)]
+        m.update(estimate_nees_pos_mean=float(finite.mean()) if finite.size else math.nan,
+                 estimate_nees_n=int(finite.size))
+    if table.vel_e_mps is not None:
+        verr = table.vel_e_mps[rows] - interp_rows(ts, truth.t_s, truth.vel_e_mps).reshape(-1, 3)
+        s = stats(np.linalg.norm(verr, axis=1))
+        m.update(estimate_vel_mean_mps=s["mean"], estimate_vel_max_mps=s["max"])
+    for name, ref in (("roll_deg", truth.roll_deg), ("pitch_deg", truth.pitch_deg),
+                      ("yaw_deg", truth.yaw_deg)):
+        if name in table.attitude_deg:
+            unwrapped = np.degrees(np.unwrap(np.radians(ref)))
+            ae = np.abs(wrap_deg(table.attitude_deg[name][rows] - np.interp(ts, truth.t_s, unwrapped)))
+            s = stats(ae)
+            key = "heading" if name == "yaw_deg" else name[:-4]
+            m.update({f"estimate_{key}_err_mean_deg": s["mean"], f"estimate_{key}_err_max_deg": s["max"]})
+    return m, rs
+
+
+def write_scored_csv(path: Any, rows: RowScores) -> Any:
+    """``OUT/scored.csv``: ``t_s,err_m,err_h_m,err_v_m,nees_pos,converged`` (empty cell: none)."""
+    def cell(x: float) -> str:
+        return repr(float(x)) if math.isfinite(x) else ""
+
+    with open(path, "w", newline="") as fh:
+        fh.write(",".join(SCORED_COLUMNS) + "\n")
+        for t, e, h, v, n, c in zip(rows.t_s.tolist(), rows.err_m.tolist(), rows.err_h_m.tolist(),
+                                    rows.err_v_m.tolist(), rows.nees_pos.tolist(),
+                                    rows.converged.tolist()):
+            fh.write(f"{cell(t)},{cell(e)},{cell(h)},{cell(v)},{cell(n)},"
+                     f"{'' if not math.isfinite(c) else int(c)}\n")
+    return path

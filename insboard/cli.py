@@ -31,6 +31,7 @@ SUBCOMMANDS: dict[str, str] = {
     "host": "connect to a board (any pyserial URL), decode, estimate, display and record",
     "rehearse": "emulator + host over a real pty, scored against truth (the main job)",
     "campaign": "a grid of rehearsals (scenarios × grades × GPS × faults × hosts × seeds) on Dask",
+    "score": "score an estimates file (docs/estimates.md) against a truth CSV: the rehearsal's figures",
     "replay": "re-run the host estimators on a recording, bit-exact (optionally smoothed)",
     "decode": "decode a raw link byte stream (file or -) to JSON lines",
     "trace": "record the SPI bus transactions of an emulated run and export them as VCD",

@@ -62,13 +62,16 @@ class RehearsalOptions:
     smooth: bool = True
     baro: bool = True                      # baro aiding in the host's filter (off: the thesis's)
     emulator_cmd: list[str] | None = None  # override the command (tests); the options are appended
+    host_cmd: str | None = None            # the user's own host program (insboard/own_host.py)
+    host_grace_s: float = 10.0             # its time to exit after the link closes
 
 
-def emulator_command(o: RehearsalOptions, truth: Path) -> list[str]:
+def emulator_command(o: RehearsalOptions, truth: Path, gps_link: bool = False) -> list[str]:
     base = o.emulator_cmd or [sys.executable, "-m", "insboard.cli", "emulate"]
+    kind = "pty" if o.link == "pty" else "tcp:0"
     cmd = base + ["--scenario", o.scenario, "--grade", o.grade, "--gps-preset", o.gps_preset,
                   "--seed", str(o.seed), "--speed", o.speed,
-                  "--link", "pty" if o.link == "pty" else "tcp:0", "--truth", str(truth)]
+                  "--link", kind, "--truth", str(truth)] + (["--gps-link", kind] if gps_link else [])
     if o.duration_s is not None:
         cmd += ["--duration", repr(float(o.duration_s))]
     return cmd
@@ -90,6 +93,7 @@ class _Emulator:
         self._log = log_path.open("wb")
         self.lines: deque[str] = deque(maxlen=200)
         self._first: list[str] = []
+        self.gps_line: str | None = None
         self._got_first = threading.Event()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
@@ -104,6 +108,8 @@ class _Emulator:
             if not self._got_first.is_set() and line.startswith("uart1:"):
                 self._first.append(line)
                 self._got_first.set()
+            elif line.startswith("gps:") and self.gps_line is None:
+                self.gps_line = line
         self._got_first.set()
 
     def first_link_line(self, timeout_s: float) -> str | None:
@@ -209,7 +215,9 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
     from host.plots import write_plots
     from host.record import Recorder, write_estimates_csv
     from host.report import write_report
-    from host.scoring import score
+    from host.estimates_io import read_estimates
+    from host.scoring import score, score_table, write_scored_csv
+    from insboard import own_host
     from host.truth import gps_truth_path, load_gps_truth, load_truth
 
     out = Path(o.out)
@@ -218,16 +226,17 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
     for stale in (truth_path, gps_truth_path(truth_path)):
         if stale.exists():
             stale.unlink()
-    cmd = emulator_command(o, truth_path)
+    own = own_host.start_own_host(o, out)
+    cmd = emulator_command(o, truth_path, gps_link=own is not None and own.needs_gps_port)
     emu = _Emulator(cmd, out / "emulator.log")
     nav_config = None if o.baro else {"baro_aiding": False}
-    nav = make_navigator(nav_config)
-    tap = _FixTap(nav)
+    nav = make_navigator(nav_config) if own is None else None
+    tap = _FixTap(nav) if own is None else own.sink
     recorder = Recorder(out / "recording", {
         "port": None, "emulator_cmd": cmd,
         "options": {"calibration": None, "navigator": nav_config,
                     "rehearsal": {k: str(v) for k, v in dataclasses.asdict(o).items()}}})
-    pipe = HostPipeline(tap, None, recorder)
+    pipe = HostPipeline(tap, None, recorder if own is None else own.tee(recorder))
     t_wall0 = time.monotonic()
     try:
         line = emu.first_link_line(FIRST_LINE_TIMEOUT_S)
@@ -251,10 +260,14 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
                 if time.monotonic() > deadline or emu.exited():
                     raise RehearsalError(f"cannot connect to the emulator at {url}: {exc}") from None
                 time.sleep(0.1)
+        if own is not None:
+            own_host.launch(own, emu, port, link_url)
         total = o.duration_s or _scenario_duration(o.scenario)
         quiet: dict[str, float] = {"bytes": -1, "since": time.monotonic()}
 
         def until() -> bool:
+            if own is not None and own.exited():
+                return True                # the program has gone: nobody to emulate for
             if not emu.exited():
                 return False
             b = pipe.decoder.counters.bytes_in
@@ -271,30 +284,46 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
                      on_tick=(progress.tick if progress else None))
     except BaseException:
         emu.stop()
+        if own is not None:
+            own.kill()
         recorder.close(None, pipe.summary())
         raise
     emu.stop()
     rc = emu.proc.returncode
     summary = pipe.summary()
-    est = nav.estimates()
+    outcome = own.finish() if own is not None else None
+    est = nav.estimates() if nav is not None else None
     recorder.close(est, summary)
     if rc not in (0, None) and rc != -signal.SIGINT:
         raise RehearsalError(f"the emulator exited with code {rc}; stderr tail:\n"
                              f"{emu.stderr_tail()}")
+    if outcome is not None:
+        own_host.check_outcome(outcome, out)
     if not truth_path.exists():
         raise RehearsalError(f"the emulator wrote no truth file {truth_path}")
     truth = load_truth(truth_path)
     gps_truth = load_gps_truth(gps_truth_path(truth_path)) if gps_truth_path(truth_path).exists() \
         else None
+    gps_err = gps_truth.err_e_m[gps_truth.has_fix] if gps_truth is not None else None
     smoothed = None
-    if o.smooth:
-        try:
-            smoothed = nav.smoothed()
-        except Exception as exc:  # noqa: BLE001 - report without the smoother rather than fail
-            print(f"insboard rehearse: warning: smoother failed: {exc}", file=sys.stderr)
-    sc = score(est, truth, tap.fixes, smoothed,
-               gps_truth.err_e_m[gps_truth.has_fix] if gps_truth is not None else None)
+    files: dict[str, Path] = {}
+    if outcome is None:
+        if o.smooth:
+            try:
+                smoothed = nav.smoothed()
+            except Exception as exc:  # noqa: BLE001 - report without the smoother rather than fail
+                print(f"insboard rehearse: warning: smoother failed: {exc}", file=sys.stderr)
+        sc = score(est, truth, tap.fixes, smoothed, gps_err)
+        write_estimates_csv(out / "estimates.csv", est)
+        table = read_estimates(out / "estimates.csv")
+    else:
+        table = outcome.table
+        sc, est = own_host.own_scores(table, truth, tap.fixes, gps_err)
+    files["estimates"] = Path(table.path)
     m = sc.metrics
+    est_m, rows = score_table(table, truth)      # any host's figures, as `insboard score` gives
+    m.update(est_m, **own_host.host_keys(outcome))
+    files["scored"] = write_scored_csv(out / "scored.csv", rows)
     emu_counts = _emulator_counts(emu.stderr_tail(400))
     frames = summary["frames"]
     unaccounted = max(0, emu_counts.get("frames_sent", frames) - frames - summary["frames_missing"])
@@ -316,14 +345,11 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
              board_s=(pipe.last_t_s - pipe.first_t_s) if pipe.first_t_s is not None else 0.0,
              run={"scenario": o.scenario, "grade": o.grade, "gps_preset": o.gps_preset,
                   "seed": o.seed, "duration_s": o.duration_s, "speed": o.speed, "link": o.link})
-    files: dict[str, Path] = {}
-    write_estimates_csv(out / "estimates.csv", est)
-    files["estimates"] = out / "estimates.csv"
     if smoothed is not None:
         write_estimates_csv(out / "smoothed.csv", smoothed)
         files["smoothed"] = out / "smoothed.csv"
     if len(est["t_s"]):
-        plots = write_plots(out, est, truth, sc)
+        plots = write_plots(out, est, truth, sc, label="Kalman" if outcome is None else "estimate")
     else:
         plots = {}
     files.update(plots)

@@ -47,20 +47,55 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true", help="skip the RTS smoother")
     parser.add_argument("--no-baro", action="store_true",
                         help="no baro aiding in the filter (the thesis's 15-state GPS/INS only)")
+    parser.add_argument("--host-cmd", metavar="CMD", default=None,
+                        help="run your own host program instead of the built-in host, through "
+                             "the shell: {port} = the board's link, {gps_port} = the raw GPS "
+                             "UART, {out} = the estimates file it writes (docs/estimates.md)")
+    parser.add_argument("--host-grace", type=_positive, default=10.0, metavar="S",
+                        help="seconds the host command may take to exit after the link closes, "
+                             "before SIGTERM then SIGKILL (10)")
     parser.add_argument("--emulator-cmd", default=None, help=argparse.SUPPRESS)
+
+
+def output_problem(out: str, json_path: str | None) -> str | None:
+    """Why ``--out DIR`` / ``--json PATH`` cannot be written (checked before the run)."""
+    def file_on_path(p: Path) -> Path | None:
+        for q in [p, *p.parents]:
+            if q.exists() and not q.is_dir():
+                return q
+        return None
+
+    o = Path(out)
+    blocker = file_on_path(o)
+    if blocker == o:
+        return f"--out {out}: is a file, not a folder"
+    if blocker is not None:
+        return f"--out {out}: {blocker} is a file, not a folder"
+    if json_path is not None:
+        j = Path(json_path)
+        if j.is_dir() or json_path.endswith(("/", "\\")):
+            return f"--json {json_path}: is a folder; give a file path"
+        blocker = file_on_path(j.parent)
+        if blocker is not None:
+            return f"--json {json_path}: {blocker} is a file, not a folder"
+    return None
 
 
 def run(args: argparse.Namespace) -> int:
     from host.report import print_table
     from insboard.rehearsal import RehearsalError, RehearsalOptions, run_rehearsal
 
+    problem = output_problem(args.out, args.json)
+    if problem:
+        print(f"insboard rehearse: error: {problem}", file=sys.stderr)
+        return 2
     opts = RehearsalOptions(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
                             seed=args.seed, duration_s=args.duration, speed=args.speed,
                             out=Path(args.out), json_path=Path(args.json) if args.json else None,
                             link=args.link, progress=not args.no_progress,
                             smooth=not args.no_smooth, baro=not args.no_baro,
                             emulator_cmd=shlex.split(args.emulator_cmd) if args.emulator_cmd
-                            else None)
+                            else None, host_cmd=args.host_cmd, host_grace_s=args.host_grace)
     try:
         res = run_rehearsal(opts)
     except RehearsalError as exc:
@@ -73,7 +108,10 @@ def run(args: argparse.Namespace) -> int:
     print_table(m)
     print(f"wrote {res.out}/report.md, metrics.json, plots and the recording "
           f"({m.get('frames')} frames, {m.get('frames_lost')} lost)")
-    if not m.get("kalman_n"):
+    if m.get("host_cmd"):
+        print(f"host command: {m['host_cmd']} ({m['host_ending']}, exit status "
+              f"{m['host_exit_status']}, {m['host_wall_s']} s)")
+    if not m.get("estimate_n"):
         print(f"insboard rehearse: error: no position estimate to score ({m.get('gps_epochs', 0)} "
               f"GPS epochs parsed, {m.get('frames', 0)} frames received)", file=sys.stderr)
         return 1

@@ -25,8 +25,9 @@ RAW = synthetic_stream(40)
 
 def test_estimates_csv_round_trips_bit_exact(tmp_path: Path) -> None:
     rng = np.random.default_rng(3)
+    a = rng.normal(size=(5, 3, 3))          # a covariance is symmetric: the file keeps one triangle
     est = {"t_s": np.arange(5) * 0.1, "pos_e_m": rng.normal(size=(5, 3)) * 1e6,
-           "pos_cov_e_m2": rng.normal(size=(5, 3, 3)), "nis": np.array([np.nan, 1, 2, np.inf, 3]),
+           "pos_cov_e_m2": a + np.swapaxes(a, 1, 2), "nis": np.array([np.nan, 1, 2, np.inf, 3]),
            "gps_rejected": np.arange(5), "ins_valid": np.array([0, 1, 1, 1, 1], dtype=bool),
            "short": np.zeros(2)}
     p = tmp_path / "e.csv"

@@ -30,5 +30,17 @@ def test_rehearse_60_s_over_a_real_pty(tmp_path: Path) -> None:
     assert m["frames"] > 60 * 200          # imu_raw + adc_raw at 100 Hz at least
     assert m["kalman_mean_m"] < m["gps_mean_m"]
     for f in ("report.md", "metrics.json", "trajectory.png", "error.png", "heading.png",
-              "altitude.png", "truth.csv", "recording/raw.bin"):
+              "altitude.png", "truth.csv", "recording/raw.bin", "scored.csv"):
         assert (out / f).exists(), f
+    # the built-in host's estimates.csv is an instance of docs/estimates.md: any host's figures
+    assert m["estimate_n"] == m["kalman_n"] and m["host_cmd"] is None
+    assert abs(m["estimate_mean_m"] - m["kalman_mean_m"]) < 1e-9
+    assert abs(m["estimate_max_converged_m"] - m["kalman_max_converged_m"]) < 1e-9
+    proc = subprocess.run([sys.executable, "-m", "insboard.cli", "score", str(out / "estimates.csv"),
+                           str(out / "truth.csv"), "--json", str(tmp_path / "s.json")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    s = json.loads((tmp_path / "s.json").read_text())
+    for k in ("estimate_mean_m", "estimate_max_m", "estimate_p95_m", "estimate_n",
+              "estimate_max_converged_m", "estimate_nees_pos_mean"):
+        assert abs(s[k] - m[k]) <= 1e-6, k
