@@ -57,29 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--emulator-cmd", default=None, help=argparse.SUPPRESS)
 
 
-def output_problem(out: str, json_path: str | None) -> str | None:
+
+def output_problem(out: str | None, json_path: str | None) -> str | None:
     """Why ``--out DIR`` / ``--json PATH`` cannot be written (checked before the run)."""
-    def file_on_path(p: Path) -> Path | None:
-        for q in [p, *p.parents]:
-            if q.exists() and not q.is_dir():
-                return q
-        return None
+    from insboard.paths import PathError, check_output_dir, check_output_file
 
-    o = Path(out)
-    blocker = file_on_path(o)
-    if blocker == o:
-        return f"--out {out}: is a file, not a folder"
-    if blocker is not None:
-        return f"--out {out}: {blocker} is a file, not a folder"
-    if json_path is not None:
-        j = Path(json_path)
-        if j.is_dir() or json_path.endswith(("/", "\\")):
-            return f"--json {json_path}: is a folder; give a file path"
-        blocker = file_on_path(j.parent)
-        if blocker is not None:
-            return f"--json {json_path}: {blocker} is a file, not a folder"
+    try:
+        if out is not None:
+            check_output_dir(out, "--out")
+        if json_path is not None:
+            check_output_file(json_path, "--json", make_parents=True)
+    except PathError as exc:
+        return str(exc)
     return None
-
 
 def run(args: argparse.Namespace) -> int:
     from host.report import print_table

@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from host.truth import gps_truth_path, load_gps_truth, load_truth
     from insboard.commands.rehearse import output_problem
 
-    problem = output_problem(args.out or ".", args.json)
+    problem = output_problem(args.out, args.json)
     if problem:
         print(f"insboard score: error: {problem}", file=sys.stderr)
         return 2
