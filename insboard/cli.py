@@ -32,6 +32,7 @@ SUBCOMMANDS: dict[str, str] = {
     "rehearse": "emulator + host over a real pty, scored against truth (the main job)",
     "campaign": "a grid of rehearsals (scenarios × grades × GPS × faults × hosts × seeds) on Dask",
     "score": "score an estimates file (docs/estimates.md) against a truth CSV: the rehearsal's figures",
+    "export": "write a rehearsal or recording as MCAP: GPS, estimates and truth as LocationFix, IMU, frames",
     "replay": "re-run the host estimators on a recording, bit-exact (optionally smoothed)",
     "decode": "decode a raw link byte stream (file or -) to JSON lines",
     "trace": "record the SPI bus transactions of an emulated run and export them as VCD",

@@ -12,6 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 GPS_ONLY = f"{sys.executable} {ROOT / 'examples' / 'gps_only_host.py'} {{port}} {{out}}"
+INS_GPS = f"{sys.executable} {ROOT / 'examples' / 'ins_gps_host.py'} {{port}} {{out}}"
 
 
 def _insboard(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
@@ -50,6 +51,18 @@ def test_gps_only_example_is_the_gps(tmp_path: Path, link: str) -> None:
               "estimate_max_converged_m"):
         assert abs(s[k] - m[k]) <= 1e-6, k
     assert (tmp_path / "s" / "scored.csv").read_bytes() == (out / "scored.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_ins_gps_example_beats_the_gps(tmp_path: Path) -> None:
+    proc, out = _rehearse(tmp_path, INS_GPS, "--duration", "60")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["estimate_n"] > 500 and m["estimate_converged_from"] == "nav_mode"
+    assert m["estimate_mean_m"] < 0.5 * m["gps_mean_m"]
+    assert m["estimate_nees_n"] == m["estimate_n"] and m["estimate_vel_mean_mps"] < 1.0
+    rows = (out / "scored.csv").read_text().splitlines()
+    assert len(rows) == m["estimate_n"] + 1 and rows[-1].endswith(",1")
 
 
 @pytest.mark.slow
