@@ -31,6 +31,7 @@ HIGH_WATER_BYTES = 256 * 1024   # relay backlog above which the board is no long
 RELAY_CAP_BYTES = 8 * 1024 * 1024
 STALL_S = 30.0                  # backlog not moving for this long: the program is not reading
 DRAIN_S = 10.0
+BEAT_S = 1.0                    # main loop silent this long: forward() stops holding the reader
 HOST_OUT_NAME = "host_estimates.csv"
 
 
@@ -62,6 +63,8 @@ class Relay:
         self.bytes_to_board = 0
         self.bytes_not_relayed = 0
         self.alive = lambda: True
+        self.holding = False            # forward() is holding the link reader back
+        self._beat = time.monotonic()   # the rehearsal's main loop is running (heartbeat())
 
     def start(self, board_port: Any, alive: Any) -> None:
         self._board, self.alive = board_port, alive
@@ -77,16 +80,26 @@ class Relay:
             self.link.write(data)
             backlog = self.link.pending_bytes()
         moved_at, last = time.monotonic(), backlog
-        while backlog > HIGH_WATER_BYTES and not self._stop.is_set():
-            with self._lock:
-                self.link.wait_writable(0.02)
-                backlog = self.link.pending_bytes()
-            now = time.monotonic()
-            if backlog != last:
-                moved_at, last = now, backlog
-            if not self.alive() or now - moved_at > STALL_S:
-                self.abandon()
-                return
+        try:
+            while backlog > HIGH_WATER_BYTES and not self._stop.is_set():
+                self.holding = True
+                with self._lock:
+                    self.link.wait_writable(0.02)
+                    backlog = self.link.pending_bytes()
+                now = time.monotonic()
+                if backlog != last:
+                    moved_at, last = now, backlog
+                if not self.alive() or now - moved_at > STALL_S:
+                    self.abandon()
+                    return
+                if now - self._beat > BEAT_S:     # the main loop has stopped (Ctrl-C, error):
+                    return                        # do not hold the reader; the bytes stay queued
+        finally:
+            self.holding = False
+
+    def heartbeat(self) -> None:
+        """The rehearsal's main loop is alive (a stopped loop releases a held reader)."""
+        self._beat = time.monotonic()
 
     def abandon(self) -> None:
         with self._lock:
@@ -206,6 +219,14 @@ class OwnHost:
 
     def exited(self) -> bool:
         return self.cmd is not None and not self.cmd.running()
+
+    def holding(self) -> bool:
+        """True while the program's backlog holds the board's link back (the run is not over);
+        also the main loop's heartbeat."""
+        if self.relay is None:
+            return False
+        self.relay.heartbeat()
+        return self.relay.holding
 
     def finish(self) -> HostOutcome:
         """Close the program's port, wait for it (grace → SIGTERM → SIGKILL), copy its file."""

@@ -268,6 +268,9 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
         def until() -> bool:
             if own is not None and own.exited():
                 return True                # the program has gone: nobody to emulate for
+            if own is not None and own.holding():
+                quiet["since"] = time.monotonic()   # a slow program: bytes still to come
+                return False
             if not emu.exited():
                 return False
             b = pipe.decoder.counters.bytes_in
