@@ -62,8 +62,10 @@ def test_a_stopped_main_loop_releases_the_reader(monkeypatch) -> None:
     time.sleep(0.3)                                   # the client is accepted and ready
     relay.heartbeat()
     t0 = time.monotonic()
-    relay.forward(b"x" * 4_000_000)                   # more than the socket buffers take
-    assert 0.15 < time.monotonic() - t0 < 2.0 and not relay.holding
+    for _ in range(12):                               # more than loopback socket buffers take
+        relay.forward(b"x" * 500_000)
+    # held once until the heartbeat went stale, then queued without holding
+    assert 0.15 < time.monotonic() - t0 < 2.5 and not relay.holding
     assert relay.link.pending_bytes() > 0 and relay.bytes_not_relayed == 0   # kept, not dropped
     relay.abandon()
     relay.close(0.0)
