@@ -16,6 +16,18 @@ class PathError(ValueError):
     """A path that cannot be written (or read) (one line, names the option and the path)."""
 
 
+def _shown(path: str | os.PathLike[str], what: str) -> str:
+    """The path as text; PathError for one no file system accepts (empty, a NUL byte)."""
+    shown = os.fspath(path)
+    if isinstance(shown, bytes):
+        shown = os.fsdecode(shown)
+    if not shown:
+        raise PathError(f"{what}: empty path")
+    if "\x00" in shown:
+        raise PathError(f"{what} {shown!r}: a path cannot contain a NUL byte")
+    return shown
+
+
 def _nearest_existing(p: Path) -> Path:
     q = p
     while not q.exists() and q != q.parent:
@@ -36,9 +48,7 @@ def _check_folder_chain(p: Path, what: str, shown: str) -> None:
 def check_output_file(path: str | os.PathLike[str], what: str, *, make_parents: bool = False) -> None:
     """``path`` can be written as a file: not a folder, its folder exists (or, with
     ``make_parents``, can be made) and is writable, an existing file is writable."""
-    shown = os.fspath(path)
-    if not shown:
-        raise PathError(f"{what}: empty path")
+    shown = _shown(path, what)
     p = Path(shown).absolute()
     if p.is_dir():
         raise PathError(f"{what} {shown}: is a folder, expected a file name")
@@ -57,9 +67,7 @@ def check_output_file(path: str | os.PathLike[str], what: str, *, make_parents: 
 
 def check_output_dir(path: str | os.PathLike[str], what: str) -> None:
     """``path`` is, or can be made as, a writable folder (missing parents are made too)."""
-    shown = os.fspath(path)
-    if not shown:
-        raise PathError(f"{what}: empty path")
+    shown = _shown(path, what)
     p = Path(shown).absolute()
     if p.exists() and not p.is_dir():
         raise PathError(f"{what} {shown}: is a file, expected a folder")
@@ -68,7 +76,7 @@ def check_output_dir(path: str | os.PathLike[str], what: str) -> None:
 
 def check_input_file(path: str | os.PathLike[str], what: str) -> None:
     """``path`` is an existing, readable regular file (else PathError naming it)."""
-    shown = os.fspath(path)
+    shown = _shown(path, what)
     p = Path(shown)
     if not p.exists():
         raise PathError(f"{what} {shown}: no such file")

@@ -179,3 +179,11 @@ def test_every_subcommand_survives_generated_arguments(name: str, scratch, monke
         assert "Traceback" not in err, f"insboard {argv!r}: {err[-2000:]}"
 
     check()
+
+
+def test_a_path_with_a_nul_byte_is_a_one_line_error():
+    from insboard.paths import PathError, check_input_file, check_output_dir, check_output_file
+
+    for check in (check_output_dir, check_output_file, check_input_file):
+        with pytest.raises(PathError, match="NUL byte"):
+            check("a\x00b", "--record")
