@@ -17,6 +17,7 @@ whole CLI down. This package and the rehearsal are the only code that joins the 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import signal
@@ -31,11 +32,14 @@ SUBCOMMANDS: dict[str, str] = {
     "host": "connect to a board (any pyserial URL), decode, estimate, display and record",
     "rehearse": "emulator + host over a real pty, scored against truth (the main job)",
     "campaign": "a grid of rehearsals (scenarios × grades × GPS × faults × hosts × seeds) on Dask",
+    "score": "score an estimates file (docs/estimates.md) against a truth CSV: the rehearsal's figures",
+    "export": "write a rehearsal or recording as MCAP: GPS, estimates and truth as LocationFix, IMU, frames",
     "replay": "re-run the host estimators on a recording, bit-exact (optionally smoothed)",
     "decode": "decode a raw link byte stream (file or -) to JSON lines",
     "trace": "record the SPI bus transactions of an emulated run and export them as VCD",
     "scenarios": "list the built-in scenarios (or show one)",
     "calibrate": "compass or IMU calibration from a compass-spin or static recording",
+    "fuzz": "fuzz a host program with mutated board streams, or the firmware with hostile commands",
     "doctor": "check the installation (dependencies, crcmod C extension, pty support)",
 }
 
@@ -84,7 +88,19 @@ def version_text() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run ``insboard ARGV`` (default: the program's own arguments); returns the exit status."""
+    if argv is None:
+        try:
+            return _main(sys.argv[1:])
+        finally:
+            # the process is about to exit: a last cyclic-GC pass over the board's and the
+            # navigator's object graphs costs ~0.6 s of a 2 s signal budget and frees nothing
+            # the OS would not; keep them out of it (in-process callers pass argv: unaffected)
+            gc.freeze()
+    return _main(list(argv))
+
+
+def _main(argv: list[str]) -> int:
     chosen = next((a for a in argv if not a.startswith("-")), None)
     chosen = chosen if chosen in SUBCOMMANDS else None
     parser = build_parser(only=chosen)

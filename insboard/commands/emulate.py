@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 HELP = "run the emulated board (hardware + firmware) on a pty, TCP port or file"
@@ -41,16 +40,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from insboard.paths import PathError, check_output_file
+    from insboard.paths import check_output_file
     from insboard.session import Session, SessionConfig, SessionError
+
+    from emulator.gps.presets import load_preset
+    from emulator.sensors.grade import load_grade
+    from emulator.world.scenario import load_scenario
 
     try:          # outputs written at the end (or all along): checked before the run
         for what, path in (("--truth", args.truth), ("--vcd", args.vcd), ("--flash", args.flash)):
             if path:
                 check_output_file(path, what)
-    except PathError as exc:
+    except ValueError as exc:
         print(f"insboard emulate: error: {exc}", file=sys.stderr)
         return 2
+    # the named files, parsed and validated before the (seconds-long) trajectory build
+    for what, name, load in (("--scenario", args.scenario, load_scenario),
+                             ("--grade", args.grade, load_grade),
+                             ("--gps-preset", args.gps_preset, load_preset)):
+        if name == "none" and what == "--gps-preset":
+            continue
+        try:
+            load(name)
+        except ValueError as exc:       # ScenarioError, GradeError, PresetError
+            msg = str(exc)
+            print(f"insboard emulate: error: {msg if name in msg else f'{what} {name}: {msg}'}",
+                  file=sys.stderr)
+            return 2
     cfg = SessionConfig(scenario=args.scenario, grade=args.grade, gps_preset=args.gps_preset,
                         seed=args.seed, duration_s=args.duration, speed=args.speed, link=args.link,
                         link_name=args.link_name, gps_link=args.gps_link, truth=args.truth,
@@ -64,16 +80,13 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     sys.stdout.flush()
 
-    def stop(_signum, _frame) -> None:
-        session.stopped = True
+    from insboard.stopping import stop_on_signals
 
-    old = signal.signal(signal.SIGINT, stop)
-    old_term = signal.signal(signal.SIGTERM, stop)
     try:
-        session.run(progress=lambda t: print(f"t = {t:7.1f} s", file=sys.stderr, flush=True))
+        with stop_on_signals() as stop:     # Ctrl-C / SIGTERM: end at the next slice
+            stop.on_stop.append(lambda: setattr(session, "stopped", True))
+            session.run(progress=lambda t: print(f"t = {t:7.1f} s", file=sys.stderr, flush=True))
     finally:
-        signal.signal(signal.SIGINT, old)
-        signal.signal(signal.SIGTERM, old_term)
         session.close(drain=not session.stopped)
     s = session.summary()
     print(f"stopped at t = {s['virtual_s']:.2f} s (wall {s['wall_s']:.2f} s): frames sent "
