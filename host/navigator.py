@@ -58,7 +58,7 @@ _NAN3 = np.full(3, np.nan)
 class NavigatorConfig:
     # "auto" (profiles/auto.toml): learns the GPS error from what the receiver reports and the
     # fixes themselves; "thesis", "tactical", ... or a TOML path: an expert's fixed assumptions
-    model: EstimationModel | str = "auto"
+    model: EstimationModel | str = "thesis"
     output_rate_hz: float = 10.0
     imu_rate_hz: float = 100.0             # nominal; actual dt comes from the time stamps
     compass: CompassCalibration | None = None

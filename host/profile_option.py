@@ -1,12 +1,14 @@
 """The ``--profile NAME|FILE`` option of ``insboard host``/``rehearse``/``replay``: which
 estimation model the filter assumes (host/estimators/profiles/*.toml or a TOML file). Without it
-the filter runs the default ``auto`` profile, which learns the GPS error from the receiver."""
+the filter runs the ``thesis`` profile (the thesis's white GPS error); ``auto`` learns the GPS
+error from the receiver instead (opt-in until it matches the thesis profile's smoothed accuracy
+on the thesis setting, see docs/gps.md)."""
 
 from __future__ import annotations
 
 import argparse
 
-DEFAULT_PROFILE = "auto"
+DEFAULT_PROFILE = "thesis"
 
 
 def add_profile_argument(parser: argparse.ArgumentParser) -> None:
@@ -15,7 +17,7 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
     names = ", ".join(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
     parser.add_argument("--profile", metavar="NAME|FILE", default=None,
                         help=f"the filter's estimation profile ({names}, or a TOML file); "
-                             f"default {DEFAULT_PROFILE}: learns the GPS error from the receiver")
+                             f"default {DEFAULT_PROFILE}; auto learns the GPS error from the receiver")
 
 
 def check_profile(value: str | None) -> str | None:

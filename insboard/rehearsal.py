@@ -343,7 +343,6 @@ def run_rehearsal(o: RehearsalOptions) -> RehearsalResult:
     tail_lost = unaccounted if bytes_short > 0 else 0
     dropped_tx = emu_counts.get("frames_dropped_tx", 0)
     if nav is not None:                  # the built-in host's filter profile (own hosts: none)
-        if nav is not None:                  # the built-in host's filter profile (own hosts: none)
         m.update(profile=o.profile or DEFAULT_PROFILE, gps_error=nav.gps_error_summary())
     m.update(frames=frames, frames_lost=summary["frames_missing"] + tail_lost + dropped_tx,
              frames_missing_seq=summary["frames_missing"], frames_lost_tail=tail_lost,

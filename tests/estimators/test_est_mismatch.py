@@ -1,6 +1,6 @@
 """Mismatched models: the emulator's grade/preset pairs the filter was NOT tuned for, run through
 the receiver's bytes (host.gps_ingest), beside the matched tests in test_est_emulator_models.py.
-The default profile (auto) must learn the receiver's error model and stay accurate without being
+The adaptive profile (auto) must learn the receiver's error model and stay accurate without being
 told the pair. Single runs: NEES bounds are loose (one run's error is time-correlated; the 12-seed figures are
 in benchmarks/bench_consistency.py)."""
 
