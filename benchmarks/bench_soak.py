@@ -128,8 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     print("filter:", json.dumps({k: metrics.get(k) for k in ("kalman_mean_m", "kalman_max_m",
                                                                "estimate_mean_m", "estimate_max_m")
                                  if k in metrics}))
-    for f in metrics.get("faults", []) or []:
-        print(f"  fault {f.get('kind')} at {f.get('at_s')}: applied {f.get('applied')}")
+    flog = root / "run" / "truth_faults.jsonl"          # the emulator's fault log
+    applied = [json.loads(ln) for ln in flog.read_text().splitlines() if ln.strip()] if flog.exists() else []
+    print(f"faults logged {len(applied)}, applied {sum(1 for f in applied if f.get('applied'))}:")
+    for f in applied:
+        print(f"  {f.get('kind')} at {f.get('at_s')}: applied {f.get('applied')} "
+              f"({str(f.get('evidence', ''))[:70]})")
     print(f"errors ({len(errors)}):")
     for e in errors:
         print("  " + e)
