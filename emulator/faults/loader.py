@@ -6,19 +6,13 @@ import tomllib
 from pathlib import Path
 
 from emulator.faults.catalogue import Fault, FaultFileError, check_fault, check_schedule
+from emulator.named_files import read_text
 
 
 def load_faults(path: str, end_s: float | None = None) -> list[Fault]:
     """Parse and check a fault file (sorted by ``at_s``); with ``end_s`` also the schedule
     (:func:`check_schedule`). Errors: :class:`FaultFileError`, one line naming the entry."""
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise FaultFileError(f"cannot read fault file {path}: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise FaultFileError(f"fault file {path}: not UTF-8 text (byte {exc.start})") from None
+    text = read_text(Path(path), FaultFileError, "fault file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
