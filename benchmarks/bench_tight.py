@@ -40,6 +40,12 @@ def rehearse(out: Path, seed: int, coupling: str) -> dict | None:
     return m
 
 
+def _resets(m: dict) -> str:
+    """A tight run's recoveries (pr_resets: resets to a fix after the ranges failed)."""
+    tc = m.get("tight_coupling")
+    return f", pr_resets {tc.get('pr_resets', 0)}" if tc else ""
+
+
 def figures(out: Path, spans: list[tuple[float, float]]) -> dict[str, float]:
     with open(out / "scored.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -76,7 +82,8 @@ def main() -> int:
             print(f"seed {seed} {c:5s}: mean {f['mean_m']:.3f} m (open sky {f['open_mean_m']:.3f}, "
                   f"masked {f['masked_mean_m']:.3f}), worst masked {f['masked_max_m']:.2f} m, "
                   f"NEES {f['nees']:.2f}; metrics estimate_mean_m {m['estimate_mean_m']:.3f}, "
-                  f"coupling {m.get('coupling')}, {m['_wall_s']:.0f} s wall", flush=True)
+                  f"coupling {m.get('coupling')}{_resets(m)}, {m['_wall_s']:.0f} s wall",
+                  flush=True)
     if not all(res.values()):
         return 1
     mean = {c: {k: float(np.mean([r[k] for r in res[c]])) for k in res[c][0]} for c in COUPLINGS}

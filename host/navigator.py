@@ -168,7 +168,8 @@ class Navigator:
         self.gps_b = np.zeros(3)
         if self.config.coupling not in COUPLINGS:
             raise ValueError(f"coupling must be one of {', '.join(COUPLINGS)}, got {self.config.coupling!r}")
-        self.tight = TightCoupling(self.model.gate_sigma) if self.config.coupling == "tight" else None
+        self.tight = (TightCoupling(self.model.gate_sigma, reset_after=self.model.reset_after_rejections)
+                      if self.config.coupling == "tight" else None)
 
     # ---- public state -----------------------------------------------------------------------
     @property
@@ -344,7 +345,8 @@ class Navigator:
             self._initialise(fix)
             return
         if self.tight is not None and self.tight.started:
-            return                          # tightly coupled: the pseudoranges aid instead
+            self.tight.on_fix(self, fix)    # tightly coupled: the pseudoranges aid; a fix recovers
+            return
         self._pending.append(fix)
         self._apply_pending()
 

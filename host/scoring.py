@@ -172,6 +172,12 @@ def _find(cols: Mapping[str, np.ndarray], *names: str) -> np.ndarray | None:
     return None
 
 
+def _nanmean(x: np.ndarray) -> float:
+    """np.nanmean without its warning: NaN when every value is NaN (or there is none)."""
+    x = x[~np.isnan(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
 def find_pos_cov(cols: Mapping[str, np.ndarray]) -> np.ndarray | None:
     """The (N, 3, 3) position covariance among the estimate arrays, whatever its name."""
     for name in ("pos_cov_e_m2", "pos_cov_e", "pos_cov", "P_pos_e_m2"):
@@ -267,7 +273,7 @@ def score(estimates: Mapping[str, np.ndarray], truth: Truth, fixes: Sequence[Gps
                  nees_band_lo=lo, nees_band_hi=hi,
                  nees_in_band_frac=float(np.mean((finite >= one_lo) & (finite <= one_hi)))
                  if finite.size else math.nan,
-                 pos_sigma_mean_m=float(np.nanmean(np.sqrt(np.trace(cov, axis1=1, axis2=2)))))
+                 pos_sigma_mean_m=_nanmean(np.sqrt(np.trace(cov, axis1=1, axis2=2))))
     else:
         m.update(nees_pos_mean=math.nan, nees_band_lo=math.nan, nees_band_hi=math.nan,
                  nees_in_band_frac=math.nan)

@@ -9,6 +9,7 @@ err_x_e_m, err_y_e_m, err_z_e_m``. ``t_s`` is board time. Booleans may be 0/1 or
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from itertools import islice
 from pathlib import Path
@@ -53,7 +54,9 @@ def _read_table(path: Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
             missing = [c for c in required if c not in header] if first else []
             if first and not missing:
                 try:                        # fast path: plain numbers, parsed as the file is read
-                    data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2)
+                    with warnings.catch_warnings():     # a header only: the slow path says so
+                        warnings.simplefilter("ignore", UserWarning)
+                        data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2)
                     if data.size and data.shape[1] == len(header):
                         return {h: data[:, i] for i, h in enumerate(header)}
                 except ValueError:

@@ -160,6 +160,8 @@ class _Emulator:
         except subprocess.TimeoutExpired:
             pass
         self._thread.join(1.0)
+        if p.stdout is not None and not self._thread.is_alive():
+            p.stdout.close()                # at EOF: the pump has read everything
         self._log.close()
 
 

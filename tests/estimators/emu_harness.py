@@ -16,10 +16,11 @@ ACCEL_LSB = 9.80665 / 1024
 
 def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: str = "thesis",
         duration_s: float | None = None, gps_delay_s: float = 0.5, config: NavigatorConfig | None = None,
-        quantise: bool = True, baro: bool = True, gps_bytes: bool = False):
+        quantise: bool = True, baro: bool = True, gps_bytes: bool = False, imu_fault=None):
     """``gps_bytes``: the receiver's output bytes go through host.gps_ingest (PPS at the epoch,
     bytes ``gps_delay_s`` later), so the navigator sees what the receiver reports (pAcc, sAcc,
-    GST, DOP); otherwise a bare fix without accuracy figures."""
+    GST, DOP); otherwise a bare fix without accuracy figures. ``imu_fault(t_s, rate_b_rps,
+    accel_b_mps2) -> (rate, accel)``: what the host gets instead (a fault on the IMU only)."""
     from emulator.gps.receiver import GpsReceiverModel
     from emulator.sensors.suite import SensorSuite
     from emulator.world.loader import load_trajectory
@@ -63,6 +64,8 @@ def run(scenario: str = "drive", seed: int = 1, grade: str = "thesis", preset: s
             if ep.has_fix:
                 gps_err.append(float(np.linalg.norm(ep.fix_err_e_m)))
             j += 1
+        if imu_fault is not None:
+            g, a = imu_fault(t, g, a)
         nav.on_imu(ImuSample(t, g, a, temp))
         if k % 10 == 0:
             nav.on_mag(MagSample(t, np.array(s.field_b_apm)))

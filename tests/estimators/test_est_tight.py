@@ -35,11 +35,36 @@ def test_tight_coupling_aids_through_the_canyons():
     loose, err_l, nees_l, _ = _run("loose")
     c = tight.tight.counters
     assert tight.tight.started and c["pr_used"] > 0 and c["doppler_used"] > 0
+    assert c["pr_resets"] == 0 and tight.counters["gps_resets"] == 0   # healthy: never lost
     # the receiver has no fix in the canyons: loose gets no GPS there, tight ~2-3 ranges a second
     assert c["pr_used"] > 0.9 * (7 * 60 + 2 * 40 + 3 * 60) * 0.5
     assert err_t[masked].max() < 0.8 * err_l[masked].max()
     assert err_t.mean() < 0.7 * err_l.mean()
     assert np.mean(nees_t) < 9.0                      # not wildly over-confident
+
+
+def _accel_burst(t_s, rate_b_rps, accel_b_mps2):
+    """An IMU fault the filter is not told of: +20 m/s² on the body x axis for 3 s (~90 m off)."""
+    if 50.0 <= t_s < 53.0:
+        accel_b_mps2 = accel_b_mps2 + np.array([20.0, 0.0, 0.0])
+    return rate_b_rps, accel_b_mps2
+
+
+def test_tight_coupling_recovers_after_it_is_lost():
+    """After the burst the pseudoranges fail their gates (all but the odd one the clock absorbs);
+    ten such epochs later the next receiver fix resets the INS, the clock restarts, and the
+    error comes back to the metre level. The old code never recovered (2.5 km at 95 s)."""
+    nav, traj, _ = run("urban-canyon", seed=2, preset="raw", duration_s=95.0, gps_bytes=True,
+                       gps_delay_s=0.2, config=NavigatorConfig(model="thesis", coupling="tight"),
+                       imu_fault=_accel_burst)
+    err, _ = score(nav, traj, warmup_s=10.0)
+    e = nav.estimates()
+    t = e["t_s"][e["ins_valid"] & (e["t_s"] >= 10.0)]
+    c = nav.tight.counters
+    assert c["pr_resets"] == 1 and nav.counters["gps_resets"] == 1
+    assert err[(t >= 54.0) & (t < 60.0)].min() > 100.0           # lost after the burst
+    assert err[t >= 75.0].max() < 10.0                            # and found again
+    assert np.median(err[t < 50.0]) < 5.0
 
 
 def test_coupling_option_and_config():
