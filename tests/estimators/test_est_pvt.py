@@ -49,11 +49,15 @@ def test_recovers_position_and_clock(seed, n, clock_m):
     user, sats = _scene(rng, n)
     # usable geometry only: at GDOP ~1000 (four satellites nearly on a cone) the solver's 0.1 mm
     # step tolerance alone is worth centimetres, and no receiver reports such a fix
-    assume(_gdop(user, sats) < 50.0)
+    gdop = _gdop(user, sats)
+    assume(gdop < 50.0)
     pr = _pseudoranges(user, sats, clock_m)
     sol = pvt.solve_position(sats, pr)
-    assert np.linalg.norm(sol.pos_e_m - user) < 1e-3
-    assert abs(sol.clock_bias_m - clock_m) < 1e-3
+    # what is left after the last step (< 0.1 mm) is amplified by the geometry: seed 1607, n 4
+    # at GDOP 39 gave 1.3 mm
+    tol_m = max(1e-3, 1e-4 * gdop)
+    assert np.linalg.norm(sol.pos_e_m - user) < tol_m
+    assert abs(sol.clock_bias_m - clock_m) < tol_m
     assert np.abs(sol.residuals_m).max() < 1e-3
     assert sol.gdop >= sol.pdop >= sol.hdop > 0
 
