@@ -53,7 +53,7 @@ from host.estimators.ekf import BA, BG, I_BB, POS, VEL
 from host.estimators.gps_aiding import GpsAiding, gm_phi, gm_qd
 from host.estimators.gps_gate import GpsGate
 from host.estimators.gps_noise import FixNoise
-from host.estimators.history import History, Lazy
+from host.estimators.history import History, LazyPair
 from host.estimators.ins import ImuAccumulator, mechanise_floats
 from host.estimators.lag_buffer import Block, LagBuffer
 from host.estimators.model import EstimationModel
@@ -733,8 +733,9 @@ class Navigator:
         if not self.config.keep_history:
             raise RuntimeError("smoothed() needs NavigatorConfig(keep_history=True)")
         h = self.h
-        return rts_smooth(h.valid, h.pos, h.vel, h.mat_eb, h.p, Lazy(h.phi, self._phi_of),
-                          Lazy(h.phi, self._qd_of), h.dx, h.carry, pos_cov_only=True)
+        model = LazyPair(h.phi, self._model_of)
+        return rts_smooth(h.valid, h.pos, h.vel, h.mat_eb, h.p, model.first, model.second, h.dx,
+                          h.carry, pos_cov_only=True)
 
     def _with_alarms(self, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         out.update(self.gps_gate.columns(out["t_s"]))     # gps_step_alarms, gps_trend_alarms
@@ -749,19 +750,14 @@ class Navigator:
         return (row[0:9].reshape(3, 3), tuple(v[9:12]), v[12], tuple(v[13:16]), v[16], v[17],
                 gm, bool(flags & int(_CLOCK)))
 
-    def _phi_of(self, row):
-        c_mid, f_e, tt, _, _, _, gm, clock = self._inputs_of(row)
+    def _model_of(self, row):
+        """(Φ, Q_d) of a block rebuilt from its model-input row (as _process_block made them)."""
+        c_mid, f_e, tt, omega, a_kin, v_up, gm, clock = self._inputs_of(row)
         phi = ekf.transition_fast(c_mid, f_e, tt)
-        if gm is not None:                      # GPS-error states
-            phi = gm_phi(phi, gm)
-        return self.tight.augment(phi, phi, tt)[0] if clock else phi
-
-    def _qd_of(self, row):
-        c_mid, _, tt, omega, a_kin, v_up, gm, clock = self._inputs_of(row)
         qd = self._qd.at(c_mid, omega, tt, a_kin, v_up)
-        if gm is not None:
-            qd = gm_qd(qd, gm)
-        return self.tight.augment(qd, qd, tt)[1] if clock else qd
+        if gm is not None:                      # GPS-error states
+            phi, qd = gm_phi(phi, gm), gm_qd(qd, gm)
+        return self.tight.augment(phi, qd, tt) if clock else (phi, qd)
 
     def gps_error_summary(self) -> dict[str, float | str]:
         """What the filter assumes / has learned about the GPS error now."""

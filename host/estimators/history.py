@@ -86,15 +86,29 @@ class History:
         }
 
 
-class Lazy:
-    """A read-only sequence computing ``fn(items[k])`` on access (None stays None)."""
+class LazyPair:
+    """Two read-only sequences ``first`` / ``second`` of ``fn(items[k])``'s two parts (None
+    stays None), computed once per row for both: the smoother reads Φ_k and then Q_d,k."""
 
-    def __init__(self, items: list, fn) -> None:
+    def __init__(self, items, fn) -> None:
         self.items, self.fn = items, fn
+        self._k, self._pair = -1, None
+        self.first, self.second = _Part(self, 0), _Part(self, 1)
+
+    def at(self, k: int):
+        if k != self._k:
+            x = self.items[k]
+            self._k, self._pair = k, None if x is None else self.fn(x)
+        return self._pair
+
+
+class _Part:
+    def __init__(self, pair: LazyPair, i: int) -> None:
+        self.pair, self.i = pair, i
 
     def __len__(self) -> int:
-        return len(self.items)
+        return len(self.pair.items)
 
     def __getitem__(self, k: int):
-        x = self.items[k]
-        return None if x is None else self.fn(x)
+        both = self.pair.at(k)
+        return None if both is None else both[self.i]

@@ -22,6 +22,7 @@ exactly as a packed one.
 
 from __future__ import annotations
 
+import math
 from array import array
 from collections.abc import Iterator
 from functools import lru_cache
@@ -79,16 +80,50 @@ class PackedRows:
             self._pack(len(tail) - self._tail_rows)
 
     def __getitem__(self, k: int) -> Any:
-        k = self._check(k)
         n_packed = len(self._index) // 3
-        if k >= n_packed:                       # a tail row: as it would come back packed
-            schema, values = self._flatten(self._tail[k - n_packed])
-            flat = values[0].astype(self.dtype) if values else None
-            return self._build(schema, flat, 0)[1]
-        chunk, offset, sid = self._index[3 * k:3 * k + 3]
+        if not 0 <= k < n_packed:
+            k = self._check(k)
+            if k >= n_packed:                   # a tail row: as it would come back packed
+                schema, values = self._flatten(self._tail[k - n_packed])
+                flat = values[0].astype(self.dtype) if values else None
+                return self._build(schema, flat, 0)[1]
+        i = 3 * k
+        index = self._index
+        sid = index[i + 2]
         size = self._sizes[sid]
-        flat = self._chunks[chunk][offset:offset + size] if size else None
-        pos, out = self._build(self._schemas[sid], flat, 0)
+        schema = self._schemas[sid]
+        if not size:
+            return self._build(schema, None, 0)[1]
+        offset = index[i + 1]
+        flat = self._chunks[index[i]][offset:offset + size]
+        kind = schema[0]
+        if kind == "a":                         # the common rows: one array
+            return flat.astype(np.float64).reshape(schema[1])
+        if kind == "s":
+            return _unpack_symmetric(flat, schema[1])
+        return self._build(schema, flat, 0)[1]
+
+    def as_array(self, shape: tuple[int, ...]) -> np.ndarray:
+        """All rows as one (len, *shape) float64 array, NaN where a row is not an array of that
+        shape (None, a number, a tuple): the smoother's bulk read, one gather per chunk."""
+        n = len(self)
+        out = np.full((n, *shape), np.nan)
+        flat_out = out.reshape(n, math.prod(shape))
+        sid = self._schema_ids.get(("a", tuple(shape)))
+        n_packed = len(self._index) // 3
+        if sid is not None and n_packed:
+            idx = np.frombuffer(self._index, np.int32).reshape(-1, 3)
+            rows = np.flatnonzero(idx[:, 2] == sid)
+            size = self._sizes[sid]
+            cols = np.arange(size)
+            chunk_of = idx[rows, 0]
+            for c in np.unique(chunk_of):
+                sel = rows[chunk_of == c]
+                flat_out[sel] = self._chunks[c][idx[sel, 1][:, None] + cols]
+        for k in range(n_packed, n):
+            row = self[k]
+            if type(row) is np.ndarray and row.shape == tuple(shape):
+                out[k] = row
         return out
 
     def __setitem__(self, k: int, row: Any) -> None:
@@ -224,11 +259,7 @@ class PackedRows:
         if kind == "s":
             n = schema[1]
             size = n * (n + 1) // 2
-            m = np.empty((n, n))
-            iu = _triu(n)
-            m[iu] = flat[pos:pos + size]
-            m.T[iu] = flat[pos:pos + size]
-            return pos + size, m
+            return pos + size, _unpack_symmetric(flat[pos:pos + size], n)
         items = []
         for sub in schema[1]:
             pos, item = self._build(sub, flat, pos)
@@ -249,11 +280,21 @@ def _fast_key(x: Any, symmetric: bool) -> tuple | None:
     return None
 
 
+def _unpack_symmetric(flat: np.ndarray, n: int) -> np.ndarray:
+    """The n×n symmetric matrix of its stored upper triangle."""
+    m = np.empty((n, n))
+    iu = _triu(n)
+    m[iu] = flat
+    m.T[iu] = flat
+    return m
+
+
 @lru_cache(maxsize=8)
 def _triu(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n)
 
 
+@lru_cache(maxsize=256)
 def _size(schema: tuple) -> int:
     kind = schema[0]
     if kind == "n":
@@ -261,7 +302,7 @@ def _size(schema: tuple) -> int:
     if kind == "f":
         return 1
     if kind == "a":
-        return int(np.prod(schema[1], dtype=np.int64))
+        return math.prod(schema[1])
     if kind == "s":
         return schema[1] * (schema[1] + 1) // 2
     return sum(_size(s) for s in schema[1])

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from host.estimators.ekf import ATT, POS, VEL, predict
+from host.estimators.ekf import ATT, POS, VEL
 from host.estimators.ins import orthonormalise, rotvec_to_mat
 
 
@@ -31,6 +31,7 @@ def rts_smooth(valid, pos, vel, mat_eb, p, phi, qd, dx, carry_pos=None, *, pos_c
     The backward pass itself keeps one covariance at a time."""
     n = len(valid)
     if pos_cov_only:
+        pos, vel, mat_eb = _rows(pos, (3,)), _rows(vel, (3,)), _rows(mat_eb, (3, 3))
         out_pos, out_vel, out_mat, out_p = _compact_rows(n, pos, vel, mat_eb, p)
     else:
         out_pos, out_vel, out_mat, out_p = list(pos), list(vel), list(mat_eb), list(p)
@@ -39,34 +40,47 @@ def rts_smooth(valid, pos, vel, mat_eb, p, phi, qd, dx, carry_pos=None, *, pos_c
     seed_ds = seed_ps = None
     while k >= 0:
         if not valid[k]:
+            if pos_cov_only:                # not smoothed: the filtered covariance, if any
+                pk = p[k]
+                if pk is not None:
+                    out_p[k] = pk[POS, POS]
             k -= 1
             seed_ds = seed_ps = None
             continue
-        # k is a segment end: walk back to its start
+        # k is a segment end: walk back to its start (each row read once: p[k-1] is the next
+        # step's p[k])
+        p_k = p[k]
         if seed_ds is None:
-            ds = np.zeros(len(p[k]))
-            ps = p[k]
+            ds = np.zeros(len(p_k))
+            ps = p_k
+            if pos_cov_only:                # the segment's last row keeps its filtered values
+                out_p[k] = p_k[POS, POS]
         else:
             ds, ps = seed_ds, seed_ps
             _apply(k, ds, ps, pos, vel, mat_eb, out_pos, out_vel, out_mat, out_p)
         seed_ds = seed_ps = None
         while True:
-            if phi[k] is None or k == 0 or not valid[k - 1]:
-                if carry[k] and k > 0 and valid[k - 1] and p[k - 1] is not None:
-                    seed_ds = np.zeros(len(p[k - 1]))
-                    seed_ds[POS] = ds[POS]
-                    seed_ps = p[k - 1].copy()
-                    seed_ps[POS, :] = 0.0
-                    seed_ps[:, POS] = 0.0
-                    seed_ps[POS, POS] = ps[POS, POS]
+            phi_k = phi[k] if k > 0 and valid[k - 1] else None
+            if phi_k is None:
+                if carry[k] and k > 0 and valid[k - 1]:
+                    p_prev = p[k - 1]
+                    if p_prev is not None:
+                        seed_ds = np.zeros(len(p_prev))
+                        seed_ds[POS] = ds[POS]
+                        seed_ps = p_prev.copy()
+                        seed_ps[POS, :] = 0.0
+                        seed_ps[:, POS] = 0.0
+                        seed_ps[POS, POS] = ps[POS, POS]
                 k -= 1
                 break
-            phi_k = phi[k]
-            p_prior = predict(p[k - 1], phi_k, qd[k])
-            corr = ds if dx[k] is None else ds + dx[k]
-            a = np.linalg.solve(p_prior, phi_k @ p[k - 1]).T      # P⁺ Φᵀ (P⁻)⁻¹
+            p_prev = p[k - 1]
+            dx_k = dx[k]
+            m = phi_k @ p_prev                                    # Φ P⁺ (ekf.predict's product)
+            p_prior = m @ phi_k.T + qd[k]
+            corr = ds if dx_k is None else ds + dx_k
+            a = np.linalg.solve(p_prior, m).T                     # P⁺ Φᵀ (P⁻)⁻¹
             ds = a @ corr
-            ps = p[k - 1] + a @ (ps - p_prior) @ a.T
+            ps = p_prev + a @ (ps - p_prior) @ a.T
             k -= 1
             _apply(k, ds, ps, pos, vel, mat_eb, out_pos, out_vel, out_mat, out_p)
     return out_pos, out_vel, out_mat, out_p
@@ -83,17 +97,18 @@ def _apply(k, ds, ps, pos, vel, mat_eb, out_pos, out_vel, out_mat, out_p):
 
 
 def _compact_rows(n, pos, vel, mat_eb, p):
-    """The filtered rows as arrays (the smoothed ones overwrite them): see ``pos_cov_only``."""
-    out_pos = np.full((n, 3), np.nan)
-    out_vel = np.full((n, 3), np.nan)
-    out_mat = np.full((n, 3, 3), np.nan)
-    out_p = np.full((n, 3, 3), np.nan)
-    for k in range(n):
-        out_pos[k] = pos[k]
-        out_vel[k] = vel[k]
-        m, pk = mat_eb[k], p[k]
-        if m is not None:
-            out_mat[k] = m
-        if pk is not None:
-            out_p[k] = pk[POS, POS]
-    return out_pos, out_vel, out_mat, out_p
+    """The filtered rows as arrays (the smoothed ones overwrite them; the backward pass fills
+    in the covariance of the rows it does not smooth): see ``pos_cov_only``."""
+    return pos.copy(), vel.copy(), mat_eb.copy(), np.full((n, 3, 3), np.nan)
+
+
+def _rows(rows, shape: tuple[int, ...]) -> np.ndarray:
+    """A sequence of arrays of ``shape`` (or None) as one array, NaN for None (a
+    history_store.PackedRows reads in bulk)."""
+    if hasattr(rows, "as_array"):
+        return rows.as_array(shape)
+    out = np.full((len(rows), *shape), np.nan)
+    for k, r in enumerate(rows):
+        if r is not None:
+            out[k] = r
+    return out

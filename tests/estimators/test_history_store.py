@@ -47,6 +47,13 @@ def test_packed_rows_equal_a_list(ops, symmetric, chunk, tail):
             got += 1.0
             assert _same(packed[0], ref[0])
     assert packed.nbytes >= 0
+    bulk = packed.as_array((3,))            # the bulk read: the 3-vectors, NaN for the others
+    assert bulk.shape == (len(ref), 3)
+    for got, want in zip(bulk, ref):
+        if isinstance(want, np.ndarray) and want.shape == (3,):
+            assert np.array_equal(got, want)
+        else:
+            assert np.isnan(got).all()
 
 
 
