@@ -32,6 +32,7 @@ and clock (``sat_pos_e_m`` …, see ``Pseudoranges``). GPS − UTC = 18 s (leap 
 from __future__ import annotations
 
 import math
+import re
 import struct
 from collections import deque
 from dataclasses import dataclass, field
@@ -41,7 +42,9 @@ from typing import Any
 import numpy as np
 import pymap3d
 from pynmeagps import NMEAReader
+from pynmeagps.nmeahelpers import dmm2ddd
 from pyubx2 import UBXReader
+from pyubx2.ubxtypes_core import SCALROUND
 
 from host.gnss.ephemeris import EphemerisError, EphemerisStore, from_rxm_eph, satellite_state
 from host.gnss.klobuchar import from_page18
@@ -60,6 +63,84 @@ USED = ("GGA", "RMC", "VTG", "GST", "NAV-SOL", "RXM-RAW")
 C_MPS = 299_792_458.0
 SKIP_NMEA = (b"GSA", b"GSV", b"GLL", b"ZDA", b"TXT")   # not needed for a fix: skip the parse
 SKIP_NMEA_WITH_UBX = (b"RMC", b"VTG")   # NAV-SOL carries velocity and (week) date
+
+
+_NAV_SOL = struct.Struct("<IihBBiiiIiiiIHBBI")
+_NAV_SOL_FIELDS = ("iTOW", "fTOW", "week", "gpsFix", "flags", "ecefX", "ecefY", "ecefZ", "pAcc",
+                   "ecefVX", "ecefVY", "ecefVZ", "sAcc", "pDOP", "reserved1", "numSV",
+                   "reserved2")
+
+
+class _NavSol:
+    """A UBX NAV-SOL parsed directly (the one UBX message of every epoch, the hot path):
+    the attributes pyubx2's UBXMessage gives it (pDOP scaled as pyubx2 rounds it)."""
+
+    identity = "NAV-SOL"
+
+    def __init__(self, values: tuple) -> None:
+        for name, v in zip(_NAV_SOL_FIELDS, values):
+            setattr(self, name, v)
+        flags = self.flags
+        del self.flags
+        self.gpsfixOK, self.diffSoln = flags & 1, (flags >> 1) & 1
+        self.wknSet, self.towSet = (flags >> 2) & 1, (flags >> 3) & 1
+        self.pDOP = round(self.pDOP * 0.01, SCALROUND)
+
+
+def _parse_nav_sol(raw: bytes) -> _NavSol | None:
+    """NAV-SOL of a whole UBX frame with a valid checksum, else None (then pyubx2 parses it,
+    and rejects it when it is bad)."""
+    if len(raw) != 60 or raw[2] != 0x01 or raw[3] != 0x06 or raw[4] != 52 or raw[5] != 0:
+        return None
+    a = b = 0
+    for byte in raw[2:58]:                      # UBX Fletcher-8 over class … payload
+        a = (a + byte) & 0xFF
+        b = (b + a) & 0xFF
+    if raw[58] != a or raw[59] != b:
+        return None
+    return _NavSol(_NAV_SOL.unpack_from(raw, 6))
+
+
+_GGA_FIELDS = re.compile(
+    rb"\$([A-Z]{2})GGA,(\d{6}\.\d{2}),(\d{4,}\.\d+),([NS]),(\d{5,}\.\d+),([EW]),(\d),(\d+),"
+    rb"(\d+(?:\.\d+)?),(-?\d+(?:\.\d+)?),M,(-?\d+(?:\.\d+)?),M,,\*([0-9A-Fa-f]{2})\r\n")
+
+
+class _Gga:
+    """A plain NMEA GGA parsed directly (one per epoch, the hot path): the attributes
+    pynmeagps gives it, through pynmeagps's own lat/lon conversion."""
+
+    msgID = "GGA"
+    altUnit = sepUnit = "M"
+    diffAge = diffStation = ""
+
+    def __init__(self, m: re.Match) -> None:
+        g = m.groups()
+        self.talker = g[0].decode()
+        self.identity = self.talker + "GGA"
+        hms = g[1]
+        self.time = time(int(hms[0:2]), int(hms[2:4]), int(hms[4:6]), int(hms[7:9]) * 10000)
+        self.NS, self.EW = g[3].decode(), g[5].decode()
+        lat, lon = abs(dmm2ddd(g[2].decode())), abs(dmm2ddd(g[4].decode()))
+        self.lat = -lat if self.NS == "S" else lat
+        self.lon = -lon if self.EW == "W" else lon
+        self.quality, self.numSV = int(g[6]), int(g[7])
+        self.HDOP, self.alt, self.sep = float(g[8]), float(g[9]), float(g[10])
+
+
+def _parse_gga(raw: bytes) -> _Gga | None:
+    """A GGA sentence of the plain form (every field given, time hhmmss.ss in range, no
+    differential fields) with a valid checksum, else None (then pynmeagps parses it)."""
+    m = _GGA_FIELDS.fullmatch(raw)
+    if m is None:
+        return None
+    hms = m.group(2)
+    if not (int(hms[0:2]) < 24 and int(hms[2:4]) < 60 and int(hms[4:6]) < 60):
+        return None
+    check = 0
+    for byte in raw[1:raw.index(b"*")]:
+        check ^= byte
+    return _Gga(m) if check == int(m.group(12), 16) else None
 
 
 def _num(value: Any) -> float | None:
@@ -209,7 +290,8 @@ class GpsIngest:
             self.counters["nmea_skipped"] += 1           # not needed: not parsed (speed)
             return
         try:
-            msg = NMEAReader.parse(raw) if kind == "nmea" else UBXReader.parse(raw)
+            msg = (_parse_gga(raw) or NMEAReader.parse(raw) if kind == "nmea" else
+                   _parse_nav_sol(raw) or UBXReader.parse(raw))
         except Exception:  # noqa: BLE001 - both libraries raise assorted errors on garbage
             msg = None
         if msg is None:

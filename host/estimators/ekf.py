@@ -62,18 +62,34 @@ def transition(f: np.ndarray, t_s: float) -> np.ndarray:
 
 def transition_fast(mat_eb: np.ndarray, f_e_mps2: np.ndarray, t_s: float) -> np.ndarray:
     """Φ = I + F·T + ½(F·T)² built block by block (the navigator's hot path), dropping the
-    terms of order Ω_ie·T² and G·T (≤ 1e-6 of the kept ones at T = 0.1 s)."""
+    terms of order Ω_ie·T² and G·T (≤ 1e-6 of the kept ones at T = 0.1 s). The six 3×3 blocks
+    are computed on plain floats and written with one indexed assignment."""
     fx, fy, fz = f_e_mps2.tolist() if type(f_e_mps2) is np.ndarray else f_e_mps2
     t = t_s
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = mat_eb.tolist()
+    a0, a1, a2, b0, b1, b2, c0, c1, c2 = (a0 * t, a1 * t, a2 * t, b0 * t, b1 * t, b2 * t,
+                                          c0 * t, c1 * t, c2 * t)          # Cᵉ_b·T
+    h, g = 0.5 * t * t, -0.5 * t
+    nfx, nfy, nfz = -fx, -fy, -fz                    # s = −[f×] = [[0, fz, −fy], [−fz, 0, fx], [fy, −fx, 0]]
     phi = _phi_base(round(t, 6)).copy()
-    s = np.array([[0.0, fz, -fy], [-fz, 0.0, fx], [fy, -fx, 0.0]])     # −[f×]
-    ct = mat_eb * t
-    phi[0:3, 6:9] = (0.5 * t * t) * s
-    phi[0:3, 9:12] = (-0.5 * t) * ct
-    phi[3:6, 6:9] = t * s
-    phi[3:6, 9:12] = phi[6:9, 12:15] = -ct
-    phi[3:6, 12:15] = (-0.5 * t) * (s @ ct)
+    phi.ravel()[_PHI_IDX] = (
+        0.0, h * fz, h * nfy, h * nfz, 0.0, h * fx, h * fy, h * nfx, 0.0,      # δp/ε: ½T²·s
+        g * a0, g * a1, g * a2, g * b0, g * b1, g * b2, g * c0, g * c1, g * c2,  # δp/e_a
+        0.0, t * fz, t * nfy, t * nfz, 0.0, t * fx, t * fy, t * nfx, 0.0,      # δv/ε: T·s
+        -a0, -a1, -a2, -b0, -b1, -b2, -c0, -c1, -c2,                           # δv/e_a
+        -a0, -a1, -a2, -b0, -b1, -b2, -c0, -c1, -c2,                           # ε/e_g
+        *[g * v for v in (np.array(((0.0, fz, nfy), (nfz, 0.0, fx), (fy, nfx, 0.0)))
+                          @ (mat_eb * t)).ravel().tolist()])              # δv/e_g: −½T·s·CT
     return phi
+
+
+def _block_idx(blocks: tuple[tuple[int, int], ...], n: int = N_STATES) -> np.ndarray:
+    """Flat indices of the 3×3 blocks at (row, col) corners, row-major within each."""
+    return np.array([(r + i) * n + c + j for r, c in blocks for i in range(3) for j in range(3)])
+
+
+_PHI_IDX = _block_idx(((0, 6), (0, 9), (3, 6), (3, 9), (6, 12), (3, 12)))
+_Q_VEL_DIAG_IDX = np.array([3 * N_STATES + 3, 4 * N_STATES + 4, 5 * N_STATES + 5])
 
 
 @lru_cache(maxsize=64)
@@ -124,14 +140,12 @@ class ProcessNoise:
         if self._sf2 > 0.0:
             ox, oy, oz = omega_b_rps.tolist() if type(omega_b_rps) is np.ndarray else omega_b_rps
             k = self._sf2 * self._tau_sf * t_s
-            w2 = np.array((ox * ox * k, oy * oy * k, oz * oz * k))
-            q[6:9, 6:9] += (mat_eb * w2) @ mat_eb.T
+            wx, wy, wz = ox * ox * k, oy * oy * k, oz * oz * k
+            q[6:9, 6:9] += (mat_eb * np.array((wx, wy, wz))) @ mat_eb.T
         if self._sa2 > 0.0 and accel_kin_mps2 > 0.0:
             # unmodelled accelerometer scale factor / misalignment on the kinematic acceleration
             qv = self._sa2 * accel_kin_mps2 * accel_kin_mps2 * self._tau_sf * t_s
-            q[3, 3] += qv
-            q[4, 4] += qv
-            q[5, 5] += qv
+            q.ravel()[_Q_VEL_DIAG_IDX] += qv
         return q
 
 

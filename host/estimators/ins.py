@@ -29,18 +29,22 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def rotvec_to_mat(phi: np.ndarray) -> np.ndarray:
     """exp([φ×]) by Rodrigues' formula (series form for tiny angles)."""
-    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
+    return np.array(_rotvec_rows(float(phi[0]), float(phi[1]), float(phi[2])))
+
+
+def _rotvec_rows(x: float, y: float, z: float) -> tuple[tuple[float, float, float], ...]:
+    """:func:`rotvec_to_mat` as three row tuples of floats."""
     a2 = x * x + y * y + z * z
     if a2 < 1e-12:
         s, c = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
     else:
         a = math.sqrt(a2)
         s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
-    return np.array([
-        [1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y],
-        [c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x],
-        [c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)],
-    ])
+    return (
+        (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
+        (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
+        (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
+    )
 
 
 def orthonormalise(mat: np.ndarray) -> np.ndarray:
@@ -171,8 +175,8 @@ def mechanise_floats(pos_e_m, vel_e_mps, mat_eb: np.ndarray, phi_b, dv_b, dp_b, 
     vel_new = [vx + ex + ax * t_s, vy + ey + ay * t_s, vz + ez + az * t_s]
     a = w * t_s
     ca, sa = math.cos(a), math.sin(a)
-    r_earth = np.array([[ca, sa, 0.0], [-sa, ca, 0.0], [0.0, 0.0, 1.0]])
-    mat_new = r_earth @ (mat_eb @ rotvec_to_mat(phi_b))
+    r_earth = np.array(((ca, sa, 0.0), (-sa, ca, 0.0), (0.0, 0.0, 1.0)))
+    mat_new = r_earth @ (mat_eb @ np.array(_rotvec_rows(*phi_b)))
     return pos_new, vel_new, mat_new, (ex0, ey0, ez)
 
 

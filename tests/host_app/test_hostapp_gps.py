@@ -210,3 +210,71 @@ def UBXReader_parse(epoch: bytes):
     from pyubx2 import UBXReader
 
     return UBXReader.parse(epoch[epoch.index(b"\xb5\x62"):])
+
+
+def test_direct_nav_sol_parse_equals_pyubx2():
+    """The hot-path NAV-SOL parser gives pyubx2's attributes; a bad checksum or another message
+    is left to pyubx2 (None)."""
+    import random
+
+    from pyubx2 import UBXMessage, UBXReader
+
+    from host.gps_ingest import _parse_nav_sol
+
+    rng = random.Random(3)
+    for _ in range(50):
+        b = UBXMessage("NAV", "NAV-SOL", 0, iTOW=rng.randrange(2 ** 32),
+                       fTOW=rng.randrange(-2 ** 31, 2 ** 31), week=rng.randrange(-2 ** 15, 2 ** 15),
+                       gpsFix=rng.randrange(256), flags=rng.randrange(16),
+                       ecefX=rng.randrange(-2 ** 31, 2 ** 31), ecefY=rng.randrange(-9, 9),
+                       ecefZ=rng.randrange(-2 ** 31, 2 ** 31), pAcc=rng.randrange(2 ** 32),
+                       ecefVX=rng.randrange(-999, 999), ecefVY=-2, ecefVZ=3,
+                       sAcc=rng.randrange(2 ** 32), pDOP=rng.randrange(65536) * 0.01,
+                       numSV=rng.randrange(256)).serialize()
+        ref, fast = UBXReader.parse(b), _parse_nav_sol(b)
+        names = [k for k in vars(ref) if not k.startswith("_")]
+        assert len(names) == 20
+        assert {k: getattr(fast, k) for k in names} == {k: getattr(ref, k) for k in names}
+        assert fast.identity == ref.identity == "NAV-SOL"
+        assert _parse_nav_sol(b[:-1] + bytes([b[-1] ^ 1])) is None
+        assert _parse_nav_sol(b[:20]) is None
+    other = UBXMessage("NAV", "NAV-VELNED", 0).serialize()
+    assert _parse_nav_sol(other) is None
+
+
+def test_direct_gga_parse_equals_pynmeagps():
+    """The hot-path GGA parser gives pynmeagps's attributes whenever it takes a sentence (the
+    plain form with a valid checksum); anything else (corrupted bytes included) is left to
+    pynmeagps (None)."""
+    import random
+    from datetime import time as dtime
+
+    from pynmeagps import NMEAMessage, NMEAReader
+
+    from host.gps_ingest import _parse_gga
+
+    rng = random.Random(4)
+    taken = 0
+    for _ in range(400):
+        lat, lon = rng.uniform(-90, 90), rng.uniform(-180, 180)
+        b = NMEAMessage("GP", "GGA", 0, time=dtime(rng.randrange(24), rng.randrange(60),
+                                                   rng.randrange(60), rng.randrange(100) * 10000),
+                        lat=lat, NS="N" if lat >= 0 else "S", lon=lon, EW="E" if lon >= 0 else "W",
+                        quality=rng.randrange(7), numSV=rng.randrange(30),
+                        HDOP=round(rng.uniform(0, 50), 2), alt=round(rng.uniform(-400, 9000), 3),
+                        altUnit="M", sep=round(rng.uniform(-100, 100), 3), sepUnit="M",
+                        diffAge="", diffStation="").serialize()
+        corrupt = rng.random() < 0.3
+        if corrupt:
+            j = rng.randrange(len(b))
+            b = b[:j] + bytes([rng.randrange(32, 127)]) + b[j + 1:]
+        fast = _parse_gga(b)
+        if fast is None:
+            assert corrupt
+            continue
+        taken += 1
+        ref = NMEAReader.parse(b)
+        names = [k for k in vars(ref) if not k.startswith("_")]
+        assert {k: getattr(fast, k) for k in names} == {k: getattr(ref, k) for k in names}
+        assert (fast.msgID, fast.identity) == (ref.msgID, ref.identity)
+    assert taken > 250
