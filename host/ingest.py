@@ -21,7 +21,8 @@ A sink with ``on_imu_values(t_s, gyro_b_rps, accel_b_mps2)``, ``on_mag_values(t_
 and ``on_pitot_values(t_s, diff_pressure_pa)`` methods beside its own ``on_imu``/``on_mag``/
 ``on_pitot`` (the Navigator) gets those samples through them, as floats and 3-tuples of floats,
 instead of as a sample object each (the replay's hot path; the gyro temperatures are then not
-passed).
+passed); with its ``on_adc_values(t_s, field_b_apm, diff_pressure_pa)`` too, an ADC sample with
+both readings valid comes in one call.
 
 Health (host/health.py): every IMU sample passes :class:`~host.health.ImuHealth` (``ingest.health``)
 before the sink: invalid or implausible axes are held at their last good value, the 5 V rail's
@@ -251,6 +252,11 @@ class Ingest:
         values = _values_of(sink, "on_imu")
         self._mag_values = _values_of(sink, "on_mag")
         self._pitot_values = _values_of(sink, "on_pitot")
+        # both the Navigator's own: one call per ADC sample with both readings
+        both = getattr(sink, "on_adc_values", None)
+        owner = getattr(self._mag_values, "__self__", None)
+        self._adc_values = (both if owner is not None and getattr(both, "__self__", None) is owner
+                            and getattr(self._pitot_values, "__self__", None) is owner else None)
         self.health = ImuHealth(values if values is not None else self._emit_imu,
                                 gyro_dps_per_lsb=imu["gyro_x_raw"][0],
                                 degraded=getattr(sink, "set_imu_degraded", None))
@@ -398,6 +404,11 @@ class Ingest:
             h = (mxa * mx + mxb, mya * my + myb, mza * mz + mzb)
             if not self._mag_identity:
                 h = tuple((self._mag_m @ (np.array(h) - self._mag_h)).tolist())
+            both = self._adc_values
+            if both is not None and dp < 4095:      # the hot path: both readings, one call
+                pa, pb = self._pitot
+                both(t_s, h, pa * dp + pb)
+                return
             values = self._mag_values
             if values is not None:
                 values(t_s, h)

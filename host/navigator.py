@@ -148,7 +148,6 @@ class Navigator:
                               self._roll_pitch_rad)
         self.pvt_solution = None
         self._last_fix_t = -math.inf
-        self._f_mean_b = np.zeros(3)
         self._c_ne_cache = None
         self._rp_cache = None
         self._nhc_r = None
@@ -306,6 +305,15 @@ class Navigator:
     def on_pitot(self, s: PitotSample) -> None:
         self.on_pitot_values(s.t_s, s.diff_pressure_pa)
 
+    def on_adc_values(self, t: float, field_b_apm, diff_pressure_pa: float) -> None:
+        """:meth:`on_mag_values` then :meth:`on_pitot_values` of one ADC sample (ingest's hot
+        path: one call for both readings)."""
+        aux, c = self.aux, self.counters
+        if aux.on_mag(field_b_apm, self.initialised or self.ahrs.mat_nb is not None):
+            c["mag"] += 1
+        c["pitot"] += 1
+        aux.on_pitot(diff_pressure_pa)
+
     def on_pitot_values(self, t: float, diff_pressure_pa: float) -> None:
         """:meth:`on_pitot` of one sample given as values (ingest's hot path)."""
         self.counters["pitot"] += 1
@@ -394,11 +402,9 @@ class Navigator:
         phi_b, dv_b, dp_b, _ = acc.floats()
         acc.reset()
         self.counters["imu_blocks"] += 1
-        f_b = np.array(dv_b) / tt
-        self._f_mean_b = f_b
         if not self.initialised:
-            self.ahrs.update(np.array(phi_b), f_b, tt, None if math.isnan(self.heading_true_deg)
-                             else self.heading_true_deg)
+            self.ahrs.update(np.array(phi_b), np.array(dv_b) / tt, tt,
+                             None if math.isnan(self.heading_true_deg) else self.heading_true_deg)
         row = len(self.h.t_s)
         phi = qd = None
         blk = None
@@ -428,13 +434,13 @@ class Navigator:
                 phi, qd = gm_phi(phi, gm), gm_qd(qd, gm)
                 self.gps_b = gm[0] * self.gps_b
                 inp[_I_FLAGS] = _GM
-                inp.append(gm[0])
+                inp.append(float(gm[0]))
                 inp += [0.0] * 9 if gm[1] is None else np.asarray(gm[1], float).ravel().tolist()
             if self.tight is not None and self.tight.started:
                 phi, qd = self.tight.augment(phi, qd, tt)
                 self.tight.step(tt)
                 inp[_I_FLAGS] += _CLOCK               # the smoother adds the clock states
-            self._model_inputs = np.array(inp)
+            self._model_inputs = tuple(inp)           # packed with its run of rows (history_store)
             self.p = ekf.predict(self.p, phi, qd)
             blk = Block(t_end, row, self.pos, self.vel, self.mat_eb, self.p, phi, qd, None,
                         self._extra())
@@ -742,13 +748,13 @@ class Navigator:
         return out
 
     @staticmethod
-    def _inputs_of(row: np.ndarray):
+    def _inputs_of(row: tuple):
         """(C_mid, f_e, T, ω_b, |f + g|, v_up, gm or None, clock) of a model-input row."""
-        v = row.tolist()
+        v = list(row)
         flags = int(v[_I_FLAGS])
         gm = (v[19], np.array(v[20:29]).reshape(3, 3)) if flags & int(_GM) else None
-        return (row[0:9].reshape(3, 3), tuple(v[9:12]), v[12], tuple(v[13:16]), v[16], v[17],
-                gm, bool(flags & int(_CLOCK)))
+        return (np.array(v[0:9]).reshape(3, 3), tuple(v[9:12]), v[12], tuple(v[13:16]), v[16],
+                v[17], gm, bool(flags & int(_CLOCK)))
 
     def _model_of(self, row):
         """(Φ, Q_d) of a block rebuilt from its model-input row (as _process_block made them)."""

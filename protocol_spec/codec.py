@@ -157,9 +157,11 @@ def _tuple_builder(m: MessageDesc, frame: _Build) -> _Build:
     return build
 
 
-#: content[1] (msg_id) -> (Frame builder, shortest valid content length), None if unknown
-_FAST: tuple[tuple[_Build, int] | None, ...] = tuple(
-    (_frame_builder(m), HEADER_BYTES + m.fixed_size + CRC_BYTES)
+#: content[1] (msg_id) -> (Frame builder, shortest valid content length, tuple unpacker or
+#: None, its exact content length or -1), None if unknown; a Decoder's table has the tuple
+#: unpacker of its ``tuples_for`` ids (its hot loop unpacks those inline)
+_FAST: tuple[tuple[_Build, int, Any, int] | None, ...] = tuple(
+    (_frame_builder(m), HEADER_BYTES + m.fixed_size + CRC_BYTES, None, -1)
     if (m := MESSAGES_BY_ID.get(i)) is not None else None for i in range(256))
 
 
@@ -301,7 +303,8 @@ class Decoder:
             m = MESSAGES_BY_ID.get(i)
             if m is None or m.bytes_field is not None:
                 raise ValueError(f"tuples_for: {i!r} is not a fixed-layout message id")
-            fast[i] = (_tuple_builder(m, _FAST[i][0]), _FAST[i][1])
+            fast[i] = (_tuple_builder(m, _FAST[i][0]), _FAST[i][1], m.frame_struct.unpack_from,
+                       HEADER_BYTES + m.fixed_size + CRC_BYTES)
         self._fast = tuple(fast)
 
     @property
@@ -421,7 +424,10 @@ class Decoder:
                         else:
                             expect = (seq + 1) & 0xFFFF
                         frames += 1
-                        append(entry[0](content, clen))
+                        if clen == entry[3]:        # a tuples_for message, exact size
+                            append(entry[2](content, 0))
+                        else:
+                            append(entry[0](content, clen))
                         continue
             self._expect = expect
             self._chunk(chunk, events)

@@ -63,7 +63,8 @@ def transition(f: np.ndarray, t_s: float) -> np.ndarray:
 def transition_fast(mat_eb: np.ndarray, f_e_mps2: np.ndarray, t_s: float) -> np.ndarray:
     """Φ = I + F·T + ½(F·T)² built block by block (the navigator's hot path), dropping the
     terms of order Ω_ie·T² and G·T (≤ 1e-6 of the kept ones at T = 0.1 s). The six 3×3 blocks
-    are computed on plain floats and written with one indexed assignment."""
+    are computed on plain floats (−½T·s·CT by numpy, as before) and written with one indexed
+    assignment."""
     fx, fy, fz = f_e_mps2.tolist() if type(f_e_mps2) is np.ndarray else f_e_mps2
     t = t_s
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = mat_eb.tolist()
@@ -89,7 +90,6 @@ def _block_idx(blocks: tuple[tuple[int, int], ...], n: int = N_STATES) -> np.nda
 
 
 _PHI_IDX = _block_idx(((0, 6), (0, 9), (3, 6), (3, 9), (6, 12), (3, 12)))
-_Q_VEL_DIAG_IDX = np.array([3 * N_STATES + 3, 4 * N_STATES + 4, 5 * N_STATES + 5])
 
 
 @lru_cache(maxsize=64)
@@ -140,12 +140,14 @@ class ProcessNoise:
         if self._sf2 > 0.0:
             ox, oy, oz = omega_b_rps.tolist() if type(omega_b_rps) is np.ndarray else omega_b_rps
             k = self._sf2 * self._tau_sf * t_s
-            wx, wy, wz = ox * ox * k, oy * oy * k, oz * oz * k
-            q[6:9, 6:9] += (mat_eb * np.array((wx, wy, wz))) @ mat_eb.T
+            w2 = np.array((ox * ox * k, oy * oy * k, oz * oz * k))
+            q[6:9, 6:9] += (mat_eb * w2) @ mat_eb.T
         if self._sa2 > 0.0 and accel_kin_mps2 > 0.0:
             # unmodelled accelerometer scale factor / misalignment on the kinematic acceleration
             qv = self._sa2 * accel_kin_mps2 * accel_kin_mps2 * self._tau_sf * t_s
-            q.ravel()[_Q_VEL_DIAG_IDX] += qv
+            q[3, 3] += qv
+            q[4, 4] += qv
+            q[5, 5] += qv
         return q
 
 

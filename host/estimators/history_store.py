@@ -14,8 +14,8 @@ square array's upper triangle only and gives back the symmetric matrix ``triu + 
 
 Speed (the navigator appends ~10 rows per 0.1 s block and rewrites the newest ones while a late
 fix is carried forward): the newest ``tail`` rows are kept as the objects appended and packed
-in batches as they age out (one numpy stack per run of rows of one shape, not one flatten per
-row). A row must therefore not be changed in place after it is appended (store a new array;
+in batches of ``(PACK_BATCH - 1) * tail`` rows as they age out (one numpy stack per run of rows
+of one shape, not one flatten per row). A row must therefore not be changed in place after it is appended (store a new array;
 the navigator always does); reading a row of the tail packs and unpacks it, so it comes back
 exactly as a packed one.
 """
@@ -32,6 +32,7 @@ import numpy as np
 
 CHUNK_VALUES = 1 << 13          # 64 kB of float64 per chunk
 TAIL_ROWS = 64                  # newest rows kept unpacked (≥ the navigator's 40-block lag buffer)
+PACK_BATCH = 8                  # pack when the tail holds this many times TAIL_ROWS (fewer, longer runs)
 
 
 def float_column() -> array:
@@ -76,7 +77,7 @@ class PackedRows:
     def append(self, row: Any) -> None:
         tail = self._tail
         tail.append(row)
-        if len(tail) > 2 * self._tail_rows:
+        if len(tail) > PACK_BATCH * self._tail_rows:
             self._pack(len(tail) - self._tail_rows)
 
     def __getitem__(self, k: int) -> Any:
@@ -275,7 +276,7 @@ def _fast_key(x: Any, symmetric: bool) -> tuple | None:
         return ("a", x.shape)
     if x is None:
         return ("n",)
-    if type(x) is tuple and x and all(type(e) is float for e in x):
+    if type(x) is tuple and x and type(x[0]) is float and len(set(map(type, x))) == 1:
         return ("tf", len(x))
     return None
 
