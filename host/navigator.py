@@ -308,11 +308,11 @@ class Navigator:
     def on_adc_values(self, t: float, field_b_apm, diff_pressure_pa: float) -> None:
         """:meth:`on_mag_values` then :meth:`on_pitot_values` of one ADC sample (ingest's hot
         path: one call for both readings)."""
-        aux, c = self.aux, self.counters
-        if aux.on_mag(field_b_apm, self.initialised or self.ahrs.mat_nb is not None):
+        c = self.counters
+        if self.aux.on_adc(field_b_apm, diff_pressure_pa,
+                           self.initialised or self.ahrs.mat_nb is not None):
             c["mag"] += 1
         c["pitot"] += 1
-        aux.on_pitot(diff_pressure_pa)
 
     def on_pitot_values(self, t: float, diff_pressure_pa: float) -> None:
         """:meth:`on_pitot` of one sample given as values (ingest's hot path)."""

@@ -85,6 +85,11 @@ class AuxSensors:
     def on_pitot(self, diff_pressure_pa: float) -> None:
         self._last_dp_pa = diff_pressure_pa
 
+    def on_adc(self, field_b_apm, diff_pressure_pa: float, can_tilt: bool) -> bool:
+        """:meth:`on_mag` then :meth:`on_pitot` of one ADC sample (one call, the hot path)."""
+        self._last_dp_pa = diff_pressure_pa
+        return self.on_mag(field_b_apm, can_tilt)
+
     @property
     def airspeed_mps(self) -> float:
         """Airspeed from the latest pitot dP, with the density of the latest static pressure
