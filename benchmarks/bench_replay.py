@@ -77,8 +77,8 @@ def run_stages(raw: bytes, dur: float, repeat: int, say=print) -> dict[str, floa
 
     t_frames, _ = best(lambda: decode(frozenset()))
     t_dec, frames = best(lambda: decode(TUPLE_IDS))
-    say(f"decode only:            {t_dec:6.2f} s  {frames / t_dec:10.0f} frames/s  ({frames} frames; "
-        f"as Frames only: {t_frames:.2f} s)")
+    say(f"decode only:            {t_dec:6.2f} s  {frames / t_dec:10.0f} frames/s  "
+        f"({frames} frames; as Frames only: {t_frames:.2f} s)")
 
     t_ing, pipe = best(lambda: replay_bytes(raw, _Null()))
     say(f"decode + ingest:        {t_ing:6.2f} s  {frames / t_ing:10.0f} frames/s  "

@@ -71,7 +71,7 @@ def transition_fast(mat_eb: np.ndarray, f_e_mps2: np.ndarray, t_s: float) -> np.
     a0, a1, a2, b0, b1, b2, c0, c1, c2 = (a0 * t, a1 * t, a2 * t, b0 * t, b1 * t, b2 * t,
                                           c0 * t, c1 * t, c2 * t)          # Cᵉ_b·T
     h, g = 0.5 * t * t, -0.5 * t
-    nfx, nfy, nfz = -fx, -fy, -fz                    # s = −[f×] = [[0, fz, −fy], [−fz, 0, fx], [fy, −fx, 0]]
+    nfx, nfy, nfz = -fx, -fy, -fz    # s = −[f×] = ((0, fz, −fy), (−fz, 0, fx), (fy, −fx, 0))
     phi = _phi_base(round(t, 6)).copy()
     phi.ravel()[_PHI_IDX] = (
         0.0, h * fz, h * nfy, h * nfz, 0.0, h * fx, h * fy, h * nfx, 0.0,      # δp/ε: ½T²·s

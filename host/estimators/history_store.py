@@ -15,9 +15,9 @@ square array's upper triangle only and gives back the symmetric matrix ``triu + 
 Speed (the navigator appends ~10 rows per 0.1 s block and rewrites the newest ones while a late
 fix is carried forward): the newest ``tail`` rows are kept as the objects appended and packed
 in batches of ``(PACK_BATCH - 1) * tail`` rows as they age out (one numpy stack per run of rows
-of one shape, not one flatten per row). A row must therefore not be changed in place after it is appended (store a new array;
-the navigator always does); reading a row of the tail packs and unpacks it, so it comes back
-exactly as a packed one.
+of one shape, not one flatten per row). A row must therefore not be changed in place after it
+is appended (store a new array; the navigator always does); reading a row of the tail packs and
+unpacks it, so it comes back exactly as a packed one.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import numpy as np
 
 CHUNK_VALUES = 1 << 13          # 64 kB of float64 per chunk
 TAIL_ROWS = 64                  # newest rows kept unpacked (≥ the navigator's 40-block lag buffer)
-PACK_BATCH = 8                  # pack when the tail holds this many times TAIL_ROWS (fewer, longer runs)
+PACK_BATCH = 8                  # pack when the tail holds PACK_BATCH × TAIL_ROWS (longer runs)
 
 
 def float_column() -> array:
@@ -102,6 +102,8 @@ class PackedRows:
             return flat.astype(np.float64).reshape(schema[1])
         if kind == "s":
             return _unpack_symmetric(flat, schema[1])
+        if _float_tuple(schema):                # a flat tuple of floats (model inputs, aux)
+            return tuple(flat.tolist())
         return self._build(schema, flat, 0)[1]
 
     def as_array(self, shape: tuple[int, ...]) -> np.ndarray:
@@ -113,7 +115,7 @@ class PackedRows:
         sid = self._schema_ids.get(("a", tuple(shape)))
         n_packed = len(self._index) // 3
         if sid is not None and n_packed:
-            idx = np.frombuffer(self._index, np.int32).reshape(-1, 3)
+            idx = np.frombuffer(self._index, np.int32).reshape(-1, 3).copy()   # no export
             rows = np.flatnonzero(idx[:, 2] == sid)
             size = self._sizes[sid]
             cols = np.arange(size)
@@ -288,6 +290,12 @@ def _unpack_symmetric(flat: np.ndarray, n: int) -> np.ndarray:
     m[iu] = flat
     m.T[iu] = flat
     return m
+
+
+@lru_cache(maxsize=64)
+def _float_tuple(schema: tuple) -> bool:
+    """True for the schema of a flat tuple of floats."""
+    return schema[0] == "t" and all(sub == ("f",) for sub in schema[1])
 
 
 @lru_cache(maxsize=8)
