@@ -107,26 +107,31 @@ class PackedRows:
         return self._build(schema, flat, 0)[1]
 
     def as_array(self, shape: tuple[int, ...]) -> np.ndarray:
-        """All rows as one (len, *shape) float64 array, NaN where a row is not an array of that
-        shape (None, a number, a tuple): the smoother's bulk read, one gather per chunk."""
+        """All rows as one (len, *shape) float64 array, NaN where a row is neither an array of
+        that shape nor (for a 1-d shape) a tuple of as many floats (None, a number, other
+        tuples): the outputs' and the smoother's bulk read, one gather per chunk."""
+        shape = tuple(shape)
         n = len(self)
+        size = math.prod(shape)
         out = np.full((n, *shape), np.nan)
-        flat_out = out.reshape(n, math.prod(shape))
-        sid = self._schema_ids.get(("a", tuple(shape)))
+        flat_out = out.reshape(n, size)
+        schemas = [("a", shape)] + ([("t", (("f",),) * size)] if len(shape) == 1 else [])
+        sids = [self._schema_ids.get(sc) for sc in schemas]
         n_packed = len(self._index) // 3
-        if sid is not None and n_packed:
-            idx = np.frombuffer(self._index, np.int32).reshape(-1, 3).copy()   # no export
+        idx = np.frombuffer(self._index, np.int32).reshape(-1, 3).copy()   # no live export
+        cols = np.arange(size)
+        for sid in sids:
+            if sid is None:
+                continue
             rows = np.flatnonzero(idx[:, 2] == sid)
-            size = self._sizes[sid]
-            cols = np.arange(size)
             chunk_of = idx[rows, 0]
             for c in np.unique(chunk_of):
                 sel = rows[chunk_of == c]
                 flat_out[sel] = self._chunks[c][idx[sel, 1][:, None] + cols]
-        for k in range(n_packed, n):
-            row = self[k]
-            if type(row) is np.ndarray and row.shape == tuple(shape):
-                out[k] = row
+        for k in range(n_packed, n):             # the tail: the same schemas
+            schema, values = self._flatten(self._tail[k - n_packed])
+            if schema in schemas:
+                flat_out[k] = values[0].astype(self.dtype)
         return out
 
     def __setitem__(self, k: int, row: Any) -> None:

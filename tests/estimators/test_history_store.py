@@ -54,6 +54,12 @@ def test_packed_rows_equal_a_list(ops, symmetric, chunk, tail):
             assert np.array_equal(got, want)
         else:
             assert np.isnan(got).all()
+    pairs = packed.as_array((2,))           # flat float tuples read in bulk too
+    for got, want in zip(pairs, ref):
+        if isinstance(want, tuple) and all(isinstance(e, float) for e in want):
+            assert np.array_equal(got, np.array(want))
+        else:
+            assert np.isnan(got).all()
 
 
 
