@@ -53,7 +53,7 @@ from host.estimators.ekf import BA, BG, I_BB, POS, VEL
 from host.estimators.gps_aiding import GpsAiding, gm_phi, gm_qd
 from host.estimators.gps_gate import GpsGate
 from host.estimators.gps_noise import FixNoise
-from host.estimators.history import History, Lazy
+from host.estimators.history import History, LazyPair
 from host.estimators.ins import ImuAccumulator, mechanise_floats
 from host.estimators.lag_buffer import Block, LagBuffer
 from host.estimators.model import EstimationModel
@@ -148,7 +148,6 @@ class Navigator:
                               self._roll_pitch_rad)
         self.pvt_solution = None
         self._last_fix_t = -math.inf
-        self._f_mean_b = np.zeros(3)
         self._c_ne_cache = None
         self._rp_cache = None
         self._nhc_r = None
@@ -307,6 +306,15 @@ class Navigator:
     def on_pitot(self, s: PitotSample) -> None:
         self.on_pitot_values(s.t_s, s.diff_pressure_pa)
 
+    def on_adc_values(self, t: float, field_b_apm, diff_pressure_pa: float) -> None:
+        """:meth:`on_mag_values` then :meth:`on_pitot_values` of one ADC sample (ingest's hot
+        path: one call for both readings)."""
+        c = self.counters
+        if self.aux.on_adc(field_b_apm, diff_pressure_pa,
+                           self.initialised or self.ahrs.mat_nb is not None):
+            c["mag"] += 1
+        c["pitot"] += 1
+
     def on_pitot_values(self, t: float, diff_pressure_pa: float) -> None:
         """:meth:`on_pitot` of one sample given as values (ingest's hot path)."""
         self.counters["pitot"] += 1
@@ -396,11 +404,9 @@ class Navigator:
         phi_b, dv_b, dp_b, _ = acc.floats()
         acc.reset()
         self.counters["imu_blocks"] += 1
-        f_b = np.array(dv_b) / tt
-        self._f_mean_b = f_b
         if not self.initialised:
-            self.ahrs.update(np.array(phi_b), f_b, tt, None if math.isnan(self.heading_true_deg)
-                             else self.heading_true_deg)
+            self.ahrs.update(np.array(phi_b), np.array(dv_b) / tt, tt,
+                             None if math.isnan(self.heading_true_deg) else self.heading_true_deg)
         row = len(self.h.t_s)
         phi = qd = None
         blk = None
@@ -430,13 +436,13 @@ class Navigator:
                 phi, qd = gm_phi(phi, gm), gm_qd(qd, gm)
                 self.gps_b = gm[0] * self.gps_b
                 inp[_I_FLAGS] = _GM
-                inp.append(gm[0])
+                inp.append(float(gm[0]))
                 inp += [0.0] * 9 if gm[1] is None else np.asarray(gm[1], float).ravel().tolist()
             if self.tight is not None and self.tight.started:
                 phi, qd = self.tight.augment(phi, qd, tt)
                 self.tight.step(tt)
                 inp[_I_FLAGS] += _CLOCK               # the smoother adds the clock states
-            self._model_inputs = np.array(inp)
+            self._model_inputs = tuple(inp)           # packed with its run of rows (history_store)
             self.p = ekf.predict(self.p, phi, qd)
             blk = Block(t_end, row, self.pos, self.vel, self.mat_eb, self.p, phi, qd, None,
                         self._extra())
@@ -735,35 +741,31 @@ class Navigator:
         if not self.config.keep_history:
             raise RuntimeError("smoothed() needs NavigatorConfig(keep_history=True)")
         h = self.h
-        return rts_smooth(h.valid, h.pos, h.vel, h.mat_eb, h.p, Lazy(h.phi, self._phi_of),
-                          Lazy(h.phi, self._qd_of), h.dx, h.carry, pos_cov_only=True)
+        model = LazyPair(h.phi, self._model_of)
+        return rts_smooth(h.valid, h.pos, h.vel, h.mat_eb, h.p, model.first, model.second, h.dx,
+                          h.carry, pos_cov_only=True)
 
     def _with_alarms(self, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         out.update(self.gps_gate.columns(out["t_s"]))     # gps_step_alarms, gps_trend_alarms
         return out
 
     @staticmethod
-    def _inputs_of(row: np.ndarray):
+    def _inputs_of(row: tuple):
         """(C_mid, f_e, T, ω_b, |f + g|, v_up, gm or None, clock) of a model-input row."""
-        v = row.tolist()
+        v = list(row)
         flags = int(v[_I_FLAGS])
         gm = (v[19], np.array(v[20:29]).reshape(3, 3)) if flags & int(_GM) else None
-        return (row[0:9].reshape(3, 3), tuple(v[9:12]), v[12], tuple(v[13:16]), v[16], v[17],
-                gm, bool(flags & int(_CLOCK)))
+        return (np.array(v[0:9]).reshape(3, 3), tuple(v[9:12]), v[12], tuple(v[13:16]), v[16],
+                v[17], gm, bool(flags & int(_CLOCK)))
 
-    def _phi_of(self, row):
-        c_mid, f_e, tt, _, _, _, gm, clock = self._inputs_of(row)
+    def _model_of(self, row):
+        """(Φ, Q_d) of a block rebuilt from its model-input row (as _process_block made them)."""
+        c_mid, f_e, tt, omega, a_kin, v_up, gm, clock = self._inputs_of(row)
         phi = ekf.transition_fast(c_mid, f_e, tt)
-        if gm is not None:                      # GPS-error states
-            phi = gm_phi(phi, gm)
-        return self.tight.augment(phi, phi, tt)[0] if clock else phi
-
-    def _qd_of(self, row):
-        c_mid, _, tt, omega, a_kin, v_up, gm, clock = self._inputs_of(row)
         qd = self._qd.at(c_mid, omega, tt, a_kin, v_up)
-        if gm is not None:
-            qd = gm_qd(qd, gm)
-        return self.tight.augment(qd, qd, tt)[1] if clock else qd
+        if gm is not None:                      # GPS-error states
+            phi, qd = gm_phi(phi, gm), gm_qd(qd, gm)
+        return self.tight.augment(phi, qd, tt) if clock else (phi, qd)
 
     def gps_error_summary(self) -> dict[str, float | str]:
         """What the filter assumes / has learned about the GPS error now."""

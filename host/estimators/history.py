@@ -63,13 +63,12 @@ class History:
         lat, lon, alt = ecef_to_geodetic(np.where(valid[:, None], pos, 1.0))
         lat[~valid] = lon[~valid] = alt[~valid] = np.nan
         roll, pitch, yaw = euler_from_mat_nb(mat_ne(np.nan_to_num(lat), np.nan_to_num(lon)) @ mat)
-        ahrs = np.array([m if m is not None else np.full((3, 3), np.nan)
-                         for m in self.ahrs]).reshape(n, 3, 3)
+        ahrs = _rows(self.ahrs, (3, 3))
         ar, ap, ay = euler_from_mat_nb(ahrs)
         roll = np.where(valid, roll, ar)
         pitch = np.where(valid, pitch, ap)
         yaw = np.where(valid, yaw, ay)
-        aux = np.array(self.aux, float).reshape(n, 4)
+        aux = _rows(self.aux, (4,))
         sig3 = np.sqrt(np.trace(cov, axis1=1, axis2=2))
         converged = valid & (sig3 <= converged_sigma_m)
         return {
@@ -80,21 +79,44 @@ class History:
             "baro_alt_m": aux[:, 2], "airspeed_mps": aux[:, 3],
             "pos_cov_e_m2": cov, "converged": converged, "nis": np.array(self.nis, float),
             "gps_rejected": np.array(self.rejected, np.int64),
-            "accel_bias_b_mps2": np.array(self.bias_a, float).reshape(n, 3),
-            "gyro_bias_b_rps": np.array(self.bias_g, float).reshape(n, 3),
+            "accel_bias_b_mps2": _rows(self.bias_a, (3,)),
+            "gyro_bias_b_rps": _rows(self.bias_g, (3,)),
             "baro_bias_m": np.array(self.bias_h, float),
         }
 
 
-class Lazy:
-    """A read-only sequence computing ``fn(items[k])`` on access (None stays None)."""
+def _rows(col, shape: tuple[int, ...]) -> np.ndarray:
+    """A column of arrays / float tuples of ``shape`` (None: NaN) as one (n, *shape) array."""
+    if isinstance(col, PackedRows):
+        return col.as_array(shape)
+    n = len(col)
+    return np.array([np.full(shape, np.nan) if r is None else r for r in col],
+                    float).reshape(n, *shape)
 
-    def __init__(self, items: list, fn) -> None:
+
+class LazyPair:
+    """Two read-only sequences ``first`` / ``second`` of ``fn(items[k])``'s two parts (None
+    stays None), computed once per row for both: the smoother reads Φ_k and then Q_d,k."""
+
+    def __init__(self, items, fn) -> None:
         self.items, self.fn = items, fn
+        self._k, self._pair = -1, None
+        self.first, self.second = _Part(self, 0), _Part(self, 1)
+
+    def at(self, k: int):
+        if k != self._k:
+            x = self.items[k]
+            self._k, self._pair = k, None if x is None else self.fn(x)
+        return self._pair
+
+
+class _Part:
+    def __init__(self, pair: LazyPair, i: int) -> None:
+        self.pair, self.i = pair, i
 
     def __len__(self) -> int:
-        return len(self.items)
+        return len(self.pair.items)
 
     def __getitem__(self, k: int):
-        x = self.items[k]
-        return None if x is None else self.fn(x)
+        both = self.pair.at(k)
+        return None if both is None else both[self.i]

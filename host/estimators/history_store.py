@@ -14,14 +14,15 @@ square array's upper triangle only and gives back the symmetric matrix ``triu + 
 
 Speed (the navigator appends ~10 rows per 0.1 s block and rewrites the newest ones while a late
 fix is carried forward): the newest ``tail`` rows are kept as the objects appended and packed
-in batches as they age out (one numpy stack per run of rows of one shape, not one flatten per
-row). A row must therefore not be changed in place after it is appended (store a new array;
-the navigator always does); reading a row of the tail packs and unpacks it, so it comes back
-exactly as a packed one.
+in batches of ``(PACK_BATCH - 1) * tail`` rows as they age out (one numpy stack per run of rows
+of one shape, not one flatten per row). A row must therefore not be changed in place after it
+is appended (store a new array; the navigator always does); reading a row of the tail packs and
+unpacks it, so it comes back exactly as a packed one.
 """
 
 from __future__ import annotations
 
+import math
 from array import array
 from collections.abc import Iterator
 from functools import lru_cache
@@ -31,6 +32,7 @@ import numpy as np
 
 CHUNK_VALUES = 1 << 13          # 64 kB of float64 per chunk
 TAIL_ROWS = 64                  # newest rows kept unpacked (≥ the navigator's 40-block lag buffer)
+PACK_BATCH = 8                  # pack when the tail holds PACK_BATCH × TAIL_ROWS (longer runs)
 
 
 def float_column() -> array:
@@ -75,20 +77,61 @@ class PackedRows:
     def append(self, row: Any) -> None:
         tail = self._tail
         tail.append(row)
-        if len(tail) > 2 * self._tail_rows:
+        if len(tail) > PACK_BATCH * self._tail_rows:
             self._pack(len(tail) - self._tail_rows)
 
     def __getitem__(self, k: int) -> Any:
-        k = self._check(k)
         n_packed = len(self._index) // 3
-        if k >= n_packed:                       # a tail row: as it would come back packed
-            schema, values = self._flatten(self._tail[k - n_packed])
-            flat = values[0].astype(self.dtype) if values else None
-            return self._build(schema, flat, 0)[1]
-        chunk, offset, sid = self._index[3 * k:3 * k + 3]
+        if not 0 <= k < n_packed:
+            k = self._check(k)
+            if k >= n_packed:                   # a tail row: as it would come back packed
+                schema, values = self._flatten(self._tail[k - n_packed])
+                flat = values[0].astype(self.dtype) if values else None
+                return self._build(schema, flat, 0)[1]
+        i = 3 * k
+        index = self._index
+        sid = index[i + 2]
         size = self._sizes[sid]
-        flat = self._chunks[chunk][offset:offset + size] if size else None
-        pos, out = self._build(self._schemas[sid], flat, 0)
+        schema = self._schemas[sid]
+        if not size:
+            return self._build(schema, None, 0)[1]
+        offset = index[i + 1]
+        flat = self._chunks[index[i]][offset:offset + size]
+        kind = schema[0]
+        if kind == "a":                         # the common rows: one array
+            return flat.astype(np.float64).reshape(schema[1])
+        if kind == "s":
+            return _unpack_symmetric(flat, schema[1])
+        if _float_tuple(schema):                # a flat tuple of floats (model inputs, aux)
+            return tuple(flat.tolist())
+        return self._build(schema, flat, 0)[1]
+
+    def as_array(self, shape: tuple[int, ...]) -> np.ndarray:
+        """All rows as one (len, *shape) float64 array, NaN where a row is neither an array of
+        that shape nor (for a 1-d shape) a tuple of as many floats (None, a number, other
+        tuples): the outputs' and the smoother's bulk read, one gather per chunk."""
+        shape = tuple(shape)
+        n = len(self)
+        size = math.prod(shape)
+        out = np.full((n, *shape), np.nan)
+        flat_out = out.reshape(n, size)
+        schemas = [("a", shape)] + ([("t", (("f",),) * size)] if len(shape) == 1 else [])
+        sids = [self._schema_ids.get(sc) for sc in schemas]
+        n_packed = len(self._index) // 3
+        idx = np.frombuffer(self._index, np.int32).reshape(-1, 3).copy()   # no live export
+        cols = np.arange(size)
+        for sid in sids:
+            if sid is None:
+                continue
+            rows = np.flatnonzero(idx[:, 2] == sid)
+            chunk_of = idx[rows, 0]
+            for c in np.unique(chunk_of):
+                sel = rows[chunk_of == c]
+                flat_out[sel] = self._chunks[c][idx[sel, 1][:, None] + cols]
+        for k in range(n_packed, n):             # the tail: the same schemas
+            schema, values = self._flatten(self._tail[k - n_packed])
+            if schema in schemas:
+                flat_out[k] = values[0].astype(self.dtype)
         return out
 
     def __setitem__(self, k: int, row: Any) -> None:
@@ -224,11 +267,7 @@ class PackedRows:
         if kind == "s":
             n = schema[1]
             size = n * (n + 1) // 2
-            m = np.empty((n, n))
-            iu = _triu(n)
-            m[iu] = flat[pos:pos + size]
-            m.T[iu] = flat[pos:pos + size]
-            return pos + size, m
+            return pos + size, _unpack_symmetric(flat[pos:pos + size], n)
         items = []
         for sub in schema[1]:
             pos, item = self._build(sub, flat, pos)
@@ -244,9 +283,24 @@ def _fast_key(x: Any, symmetric: bool) -> tuple | None:
         return ("a", x.shape)
     if x is None:
         return ("n",)
-    if type(x) is tuple and x and all(type(e) is float for e in x):
+    if type(x) is tuple and x and type(x[0]) is float and len(set(map(type, x))) == 1:
         return ("tf", len(x))
     return None
+
+
+def _unpack_symmetric(flat: np.ndarray, n: int) -> np.ndarray:
+    """The n×n symmetric matrix of its stored upper triangle."""
+    m = np.empty((n, n))
+    iu = _triu(n)
+    m[iu] = flat
+    m.T[iu] = flat
+    return m
+
+
+@lru_cache(maxsize=64)
+def _float_tuple(schema: tuple) -> bool:
+    """True for the schema of a flat tuple of floats."""
+    return schema[0] == "t" and all(sub == ("f",) for sub in schema[1])
 
 
 @lru_cache(maxsize=8)
@@ -254,6 +308,7 @@ def _triu(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n)
 
 
+@lru_cache(maxsize=256)
 def _size(schema: tuple) -> int:
     kind = schema[0]
     if kind == "n":
@@ -261,7 +316,7 @@ def _size(schema: tuple) -> int:
     if kind == "f":
         return 1
     if kind == "a":
-        return int(np.prod(schema[1], dtype=np.int64))
+        return math.prod(schema[1])
     if kind == "s":
         return schema[1] * (schema[1] + 1) // 2
     return sum(_size(s) for s in schema[1])
