@@ -157,6 +157,7 @@ class Board:
         self.parts: dict[str, object] = {}
         self._updaters: dict[str, Callable[[object, SensedInputs, float], None]] = {}
         self._updated: dict[str, SensedInputs | None] = {}
+        self._supply_index: dict[str, int] = {}
         for spec in self.netlist.slots:
             if spec.part == "none":
                 continue
@@ -165,6 +166,7 @@ class Board:
             part = factories[spec.part](spec)
             self.parts[spec.name] = part
             self._updaters[spec.name] = _updater_for(spec, part)
+            self._supply_index[spec.name] = 0 if spec.supply_v > 4.0 else 1   # 5 V or 3.3 V domain
             self._updated[spec.name] = None
             if hasattr(part, "refresh_inputs"):      # a part that samples its inputs by itself
                 part.refresh_inputs = self._refresher(spec.name, part)
@@ -194,11 +196,11 @@ class Board:
         }
         if cfg.waveforms:
             self.recorder.declare_lines(self.servo.vcd_signals(), self.servo.vcd_edges)
-        self.clock = BoardClock(self.cpu, lambda: self._epoch_ns)
+        self.clock = BoardClock(self.cpu, self._epoch_ns)
         self.pps = EdgeCapture(self.cpu, lambda: self._epoch_ns)
         self.timers = {i: HwTimer(i, self.cpu) for i in TIMER_INDICES}
         self.adc: dict[str, AdcChannel] = {
-            name: AdcChannel(name, self.cpu, fn, self._vref)
+            name: AdcChannel(name, self.cpu, fn, self.rails.v3v3_at_ns)
             for name, fn in (("mag_x", self._mag_source(0)),
                              ("mag_y", self._mag_source(1)),
                              ("mag_z", self._mag_source(2)),
@@ -221,7 +223,7 @@ class Board:
         """Apply power: ``boot(hal)`` runs as firmware at the current virtual time (on the next
         ``run_until``); again after every software reset and power cycle."""
         self._boot = boot
-        self._epoch_ns = self.sched.now_ns
+        self._epoch_ns = self.clock.epoch_ns = self.sched.now_ns
         self.reset_cause_code = 0
         self.persistent_ram = {}
         self.resets["power_on"] += 1
@@ -320,9 +322,10 @@ class Board:
         if updated[name] is inp:
             return
         updated[name] = inp
-        self._updaters[name](rt.slave, inp, t_ns / NS_PER_S)
+        slave = rt.slave
+        self._updaters[name](slave, inp, t_ns / NS_PER_S)
         if rt.has_supply:
-            rt.slave.supply_v = self._supply_v[0 if rt.spec.supply_v > 4.0 else 1]
+            slave.supply_v = self._supply_v[self._supply_index[name]]
 
     def _refresher(self, name: str, part: object) -> Callable[[int], None]:
         """``part.refresh_inputs``: its physical inputs as of ``t_ns`` (the SCP1000 calls it when
@@ -336,6 +339,8 @@ class Board:
         return refresh
 
     def _vref(self, t_ns: int) -> float:
+        """The ADC's reference (the 3.3 V rail) at ``t_ns`` (the channels call
+        ``rails.v3v3_at_ns``, the same reading in one call)."""
         return self.rails.v3v3(t_ns / NS_PER_S)
 
     def _mag_v(self, t_ns: int, axis: int) -> float:
@@ -343,11 +348,13 @@ class Board:
 
     def _mag_source(self, axis: int) -> Callable[[int], float]:
         """``_mag_v(t_ns, axis)`` as one closure (the ADC calls it per conversion)."""
+        output_v = self.mag.axes[axis].output_v
+
         def mag_v(t_ns: int) -> float:
             inp = self._inputs
             if inp is None or t_ns - self._inputs_t_ns >= self._refresh_ns:
                 inp = self.inputs(t_ns)
-            return self.mag.axes[axis].output_v(t_ns / NS_PER_S, inp.field_b_apm[axis])
+            return output_v(t_ns / NS_PER_S, inp.field_b_apm[axis])
         return mag_v
 
     def _pitot_v(self, t_ns: int) -> float:

@@ -40,6 +40,9 @@ class Event:
         return self.fn is None
 
 
+_new_event = object.__new__
+
+
 class Scheduler:
     """Integer-nanosecond event scheduler (ties in insertion order)."""
 
@@ -57,11 +60,16 @@ class Scheduler:
 
     def call_at(self, t_ns: int, fn: Callable[..., Any], *args: Any) -> Event:
         """Run ``fn(*args)`` at virtual time ``t_ns`` (clamped to now: the past is gone)."""
-        t_ns = int(t_ns)
+        if t_ns.__class__ is not int:
+            t_ns = int(t_ns)
         if t_ns < self.now_ns:
             t_ns = self.now_ns
         seq = self._seq = self._seq + 1
-        ev = Event(t_ns, seq, fn, args)
+        ev = _new_event(Event)             # Event(t_ns, seq, fn, args) without the __init__ call
+        ev.t_ns = t_ns
+        ev.seq = seq
+        ev.fn = fn
+        ev.args = args
         _heappush(self._heap, (t_ns, seq, ev))
         return ev
 

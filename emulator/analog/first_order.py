@@ -39,22 +39,26 @@ class FirstOrderLag:
 
     def update(self, t_s: float, u: float) -> float:
         """Advance to ``t_s`` where the input is ``u``; the first call starts settled."""
-        if not math.isfinite(u):
+        if u - u != 0.0:                            # not math.isfinite(u): NaN or inf
             self.bad_inputs += 1
             u = self._u
-        if self._t_s is None:
+        t0 = self._t_s
+        if t0 is None:
             self.reset(t_s, u)
             return self._y
-        h = t_s - self._t_s
+        h = t_s - t0
         if h < 0.0:
-            raise ValueError(f"time went backwards: {t_s} < {self._t_s}")
+            raise ValueError(f"time went backwards: {t_s} < {t0}")
+        y = self._y
         if h > 0.0:
             k, x = self.gain, h / self.tau_s
             rise = -math.expm1(-x)                  # 1 - e^(-h/tau), accurate for small h
             if self.hold == "step":
-                self._y += (k * u - self._y) * rise
+                y += (k * u - y) * rise
             else:                                   # exact response to a ramp u0 -> u
-                self._y = (self._y * (1.0 - rise) + k * self._u * rise
-                           + k * (u - self._u) * (1.0 - rise / x))
-        self._t_s, self._u = t_s, float(u)
-        return self._y
+                u0 = self._u
+                y = y * (1.0 - rise) + k * u0 * rise + k * (u - u0) * (1.0 - rise / x)
+            self._y = y
+        self._t_s = t_s
+        self._u = u if u.__class__ is float else float(u)
+        return y

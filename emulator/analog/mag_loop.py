@@ -76,7 +76,10 @@ class MagAxisLoop:
 
     def output_v(self, t_s: float, field_apm: float) -> float:
         """ADC-pin voltage at ``t_s`` (non-decreasing) for the field ``field_apm`` (A/m) then."""
-        y = self._lag.update(t_s, field_apm + self.offset_apm)
+        # + self.offset_apm, written out (one call fewer per conversion; the same arithmetic)
+        bridge = self.bridge_offset_v * (self.flip_residual if self.flip else 1.0)
+        offset = (bridge + self.amp_offset_v / PREAMP_GAIN) / self.sensitivity_v_per_apm
+        y = self._lag.update(t_s, field_apm + offset)
         v = self.vref_v + y
         return 0.0 if v < 0.0 else self.adc_top_v if v > self.adc_top_v else v
 

@@ -24,6 +24,37 @@ _NOISE = tuple(NOISE_V_RMS[name] for name in _ORDER)
 _BLOCK = 4096
 
 
+def _reader(i: int, per_ns: bool = False):
+    """The reading of rail ``_ORDER[i]`` at ``t_s`` (``per_ns``: at ``t_ns``, t_s = t_ns / 1e9):
+    the same value at the same instant, else the static value less the droop plus the next row
+    of the noise block (that rail's column). One function per rail (the ADC's V_ref is read at
+    every conversion)."""
+    name = _ORDER[i]
+    noise_v = _NOISE[i]
+
+    def read(self: "Rails", t: float) -> float:
+        t_s = t / 1_000_000_000 if per_ns else t
+        last_t = self._last_t
+        if last_t[i] == t_s:
+            return self._last_v[i]
+        value = self.static_v[name] - self.droop_v[name]     # (dicts: faults change them)
+        if self.noise:
+            k = self._next
+            rows = self._rows
+            if k >= len(rows):
+                rows = self._refill()
+                k = 0
+            value += noise_v * rows[k][i]
+            self._next = k + 1
+        last_t[i] = t_s
+        self._last_v[i] = value
+        return value
+
+    read.__name__ = read.__qualname__ = _ORDER[i] + ("_at_ns" if per_ns else "")
+    read.__doc__ = f"The {name} rail at {'t_ns' if per_ns else 't_s'}, V."
+    return read
+
+
 class Rails:
     """Seeded rail voltages; ``v5(t_s)``, ``v3v3(t_s)``, ``v9(t_s)`` in volts."""
 
@@ -53,25 +84,14 @@ class Rails:
     def _read(self, i: int, t_s: float) -> float:
         """Rail ``_ORDER[i]`` at ``t_s``: every new reading takes the next row of the noise block
         (and that rail's column of it)."""
-        if self._last_t[i] == t_s:
-            return self._last_v[i]
-        name = _ORDER[i]
-        value = self.static_v[name] - self.droop_v[name]     # (dicts: faults change them)
-        if self.noise:
-            if self._next >= len(self._rows):
-                self._rows = self._noise_rng.standard_normal((_BLOCK, 3)).tolist()
-                self._next = 0
-            value += _NOISE[i] * self._rows[self._next][i]
-            self._next += 1
-        self._last_t[i] = t_s
-        self._last_v[i] = value
-        return value
+        return (self.v9, self.v5, self.v3v3)[i](t_s)
 
-    def v9(self, t_s: float) -> float:
-        return self._read(0, t_s)
+    def _refill(self) -> list[list[float]]:
+        self._rows = self._noise_rng.standard_normal((_BLOCK, 3)).tolist()
+        self._next = 0
+        return self._rows
 
-    def v5(self, t_s: float) -> float:
-        return self._read(1, t_s)
-
-    def v3v3(self, t_s: float) -> float:
-        return self._read(2, t_s)
+    v9 = _reader(0)
+    v5 = _reader(1)
+    v3v3 = _reader(2)
+    v3v3_at_ns = _reader(2, per_ns=True)

@@ -66,7 +66,7 @@ class SlotRuntime:
     """A slave on the bus plus what its netlist line implies (precomputed)."""
 
     __slots__ = ("spec", "slave", "fwd", "ret", "sck_delay_ns", "t_dout_ns", "plans",
-                 "word_bytes", "has_supply", "fwd_ok", "name", "dead")
+                 "word_bytes", "has_supply", "fwd_ok", "name", "dead", "clean_cfg", "exchange")
 
     def __init__(self, spec: SlotSpec, slave: object, *, via_decoder: bool) -> None:
         self.spec = spec
@@ -85,6 +85,10 @@ class SlotRuntime:
         self.word_bytes = max(1, int(getattr(slave, "word_bits", 8)) // 8)
         self.has_supply = hasattr(slave, "supply_v")
         self.dead = False               # spi_dead fault hook: MISO undriven
+        #: the last master configuration whose plan has no fault (the transfer fast path:
+        #: ``cfg is clean_cfg`` instead of a plan lookup); None until one is planned
+        self.clean_cfg: MasterConfig | None = None
+        self.exchange = getattr(slave, "exchange", None)
         del via_decoder
 
     def plan(self, cfg: MasterConfig) -> tuple:
@@ -115,6 +119,8 @@ class SlotRuntime:
                 miso_shift = 1
         p = (tuple(faults), dead, mosi_shift, miso_shift, cfg)
         self.plans[id(cfg)] = p
+        if not faults:
+            self.clean_cfg = cfg
         return p
 
 
@@ -187,6 +193,15 @@ class SpiBus:
         n = len(mosi)
         c["bytes"] += n
         rt = self._rt
+        if (rt is not None and rt.clean_cfg is cfg and self._txn is None and not rt.dead
+                and not n % rt.word_bytes):
+            # the usual transfer: a selected part, a plan without faults for this configuration,
+            # whole words, no transaction kept (no trace), MISO driven: the part answers as is
+            miso = rt.exchange(mosi, t_ns)
+            if self.recorder.waveforms:
+                self.recorder.transfer(t_ns, self.name, bytes(mosi), miso, cfg.bit_ps, cfg.bits,
+                                       cfg.gap_ns, cfg.cpol, cfg.cpha)
+            return miso
         if rt is None:
             c["empty"] += 1
             miso = b"\xff" * n

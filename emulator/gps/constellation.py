@@ -87,6 +87,12 @@ class WalkerConstellation:
         return self.ephemerides.state(gps_s)
 
 
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of a real (n, 3) array, without its argument handling:
+    numpy computes exactly ``sqrt(add.reduce(x * x, axis=1))`` for it (the same values)."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
+
+
 def sagnac_rotate(vec_e: np.ndarray, flight_s: np.ndarray) -> np.ndarray:
     """Express ECEF vectors of the transmission time in the ECEF frame of the reception time:
     rotate each row about z by -omega_e * flight time (the Earth turned meanwhile)."""
@@ -122,16 +128,16 @@ def signal_geometry(constellation: WalkerConstellation, rx_gps_s: float, pos_e_m
     each iteration shrinks the error by ~v/c (3e-6), so after two iterations the
     remaining inconsistency is < 1e-12 s (nanometres of range)."""
     pos_tx, _ = constellation.state_e(rx_gps_s)
-    tau = np.linalg.norm(pos_tx - pos_e_m, axis=1) / C_MPS
+    tau = row_norms(pos_tx - pos_e_m) / C_MPS
     for k in range(iterations):
         tx = rx_gps_s - tau
         pos_tx, vel_tx, clk, clk_rate = constellation.clock_state(tx)
         pos_rx = sagnac_rotate(pos_tx, tau)
         if k < iterations - 1:
-            tau = np.linalg.norm(pos_rx - pos_e_m, axis=1) / C_MPS
+            tau = row_norms(pos_rx - pos_e_m) / C_MPS
     vel_rx = sagnac_rotate(vel_tx, tau)
     diff = pos_rx - pos_e_m
-    rng_m = np.linalg.norm(diff, axis=1)
+    rng_m = row_norms(diff)
     los = diff / rng_m[:, None]
     rate = np.einsum("ij,ij->i", los, vel_rx - vel_e_mps)
     return SignalGeometry(tx, pos_tx, vel_tx, pos_rx, vel_rx, rng_m, los, rate, clk, clk_rate)

@@ -90,6 +90,49 @@ class EphemerisSet:
     def value(self, name: str) -> np.ndarray:
         return dequantise(name, self.counts[name])
 
+    def constants(self) -> _SetConstants:
+        """The dequantised fields and the time-independent terms of Table 20-IV, worked out
+        once per set (``evaluate`` runs three times per GPS epoch)."""
+        got = self.__dict__.get("_constants")
+        if got is None:
+            got = _SetConstants(self)
+            object.__setattr__(self, "_constants", got)
+        return got
+
+
+class _SetConstants:
+    """Read-only arrays of one :class:`EphemerisSet` for :func:`evaluate`: each is computed
+    with exactly the operations (and their order) that ``evaluate`` used to apply per call."""
+
+    __slots__ = ("week_s", "a", "e", "toe", "n", "m0", "omega", "cus", "cuc", "crs", "crc",
+                 "cis", "cic", "i0", "idot", "omega0", "odot_we", "we_toe", "sqrt_1me2", "ea",
+                 "toc", "af0", "af1", "af2", "tgd", "fes", "af2x2")
+
+    def __init__(self, eset: EphemerisSet) -> None:
+        v = eset.value
+        self.week_s = eset.week * SECONDS_PER_WEEK
+        sqrt_a = v("sqrt_a")
+        self.a = a = sqrt_a ** 2
+        self.e = e = v("e")
+        self.toe = v("toe")
+        self.n = np.sqrt(MU_M3PS2 / a ** 3) + v("delta_n")
+        self.m0, self.omega = v("m0"), v("omega")
+        self.cus, self.cuc, self.crs, self.crc, self.cis, self.cic = (
+            v(k) for k in ("cus", "cuc", "crs", "crc", "cis", "cic"))
+        self.i0, self.idot, self.omega0 = v("i0"), v("idot"), v("omega0")
+        self.odot_we = v("omega_dot") - OMEGA_E_RPS
+        self.we_toe = OMEGA_E_RPS * self.toe
+        self.sqrt_1me2 = np.sqrt(1.0 - e * e)
+        self.ea = e * a
+        self.toc, self.af0, self.af1, self.af2, self.tgd = (
+            v(k) for k in ("toc", "af0", "af1", "af2", "tgd"))
+        self.af2x2 = 2.0 * self.af2
+        self.fes = F_REL_S_PER_SQRTM * e * sqrt_a
+        for name in self.__slots__:
+            arr = getattr(self, name)
+            if isinstance(arr, np.ndarray):
+                arr.flags.writeable = False
+
 
 class ConstellationEphemerides:
     """Broadcast ephemerides for a Walker pattern (node ``raan_rad`` and mean argument of
@@ -165,10 +208,11 @@ class ConstellationEphemerides:
         (n,) [s/s] at GPS time(s) ``gps_s`` (scalar, or one time per satellite), each from the
         data set broadcast in the 2-hour block of that time."""
         t = np.broadcast_to(np.asarray(gps_s, dtype=float), self.prns.shape)
-        blocks = np.floor(t / BLOCK_S).astype(np.int64)
-        k0 = int(blocks[0])
-        if np.all(blocks == k0):
+        lo, hi = float(t.min()), float(t.max())
+        k0 = math.floor(lo / BLOCK_S)
+        if math.floor(hi / BLOCK_S) == k0:    # every time in one block (the usual case)
             return evaluate(self.for_block(k0), t)
+        blocks = np.floor(t / BLOCK_S).astype(np.int64)
         pos = np.empty((t.size, 3))
         vel = np.empty((t.size, 3))
         clk = np.empty(t.size)
@@ -182,46 +226,44 @@ class ConstellationEphemerides:
 
 def evaluate(eset: EphemerisSet, gps_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """IS-GPS-200 Table 20-IV for every satellite of ``eset`` at GPS time ``gps_s`` (n,):
-    position, velocity (ECEF), L1 clock offset af0 + af1 dt + af2 dt^2 + dtr - TGD and its rate."""
-    v = eset.value
-    tow = gps_s - eset.week * SECONDS_PER_WEEK          # may leave [0, 604800): no crossover needed
-    a = v("sqrt_a") ** 2
-    e = v("e")
-    tk = tow - v("toe")
-    n = np.sqrt(MU_M3PS2 / a ** 3) + v("delta_n")
-    mk = v("m0") + n * tk
+    position, velocity (ECEF), L1 clock offset af0 + af1 dt + af2 dt^2 + dtr - TGD and its rate.
+    (The time-independent terms come from ``eset.constants()``.)"""
+    k = eset.constants()
+    tow = gps_s - k.week_s                               # may leave [0, 604800): no crossover needed
+    a, e = k.a, k.e
+    tk = tow - k.toe
+    n = k.n
+    mk = k.m0 + n * tk
     ek = mk.copy()
     for _ in range(6):                                   # Newton on M = E - e sin E
         ek = ek - (ek - e * np.sin(ek) - mk) / (1.0 - e * np.cos(ek))
     se, ce = np.sin(ek), np.cos(ek)
     one_m = 1.0 - e * ce
-    nu = np.arctan2(np.sqrt(1.0 - e * e) * se, ce - e)
-    phi = nu + v("omega")
+    nu = np.arctan2(k.sqrt_1me2 * se, ce - e)
+    phi = nu + k.omega
     s2, c2 = np.sin(2.0 * phi), np.cos(2.0 * phi)
-    cus, cuc, crs, crc, cis, cic = (v(k) for k in ("cus", "cuc", "crs", "crc", "cis", "cic"))
+    cus, cuc, crs, crc, cis, cic = k.cus, k.cuc, k.crs, k.crc, k.cis, k.cic
     u = phi + cus * s2 + cuc * c2
     r = a * one_m + crs * s2 + crc * c2
-    inc = v("i0") + cis * s2 + cic * c2 + v("idot") * tk
-    node = v("omega0") + (v("omega_dot") - OMEGA_E_RPS) * tk - OMEGA_E_RPS * v("toe")
+    inc = k.i0 + cis * s2 + cic * c2 + k.idot * tk
+    node = k.omega0 + k.odot_we * tk - k.we_toe
     cu, su, cn, sn, ci, si = np.cos(u), np.sin(u), np.cos(node), np.sin(node), np.cos(inc), np.sin(inc)
     xp, yp = r * cu, r * su
     pos = np.column_stack([xp * cn - yp * ci * sn, xp * sn + yp * ci * cn, yp * si])
     # rates (IS-GPS-200 Table 20-IV, satellite velocity)
     edot = n / one_m
-    nudot = edot * np.sqrt(1.0 - e * e) / one_m
-    idot = v("idot") + 2.0 * nudot * (cis * c2 - cic * s2)
+    nudot = edot * k.sqrt_1me2 / one_m
+    idot = k.idot + 2.0 * nudot * (cis * c2 - cic * s2)
     udot = nudot * (1.0 + 2.0 * (cus * c2 - cuc * s2))
-    rdot = e * a * edot * se + 2.0 * nudot * (crs * c2 - crc * s2)
-    nodedot = v("omega_dot") - OMEGA_E_RPS
+    rdot = k.ea * edot * se + 2.0 * nudot * (crs * c2 - crc * s2)
+    nodedot = k.odot_we
     xpd = rdot * cu - r * udot * su
     ypd = rdot * su + r * udot * cu
     vel = np.column_stack([
         -xp * nodedot * sn + xpd * cn - ypd * sn * ci - yp * (nodedot * cn * ci - idot * sn * si),
         xp * nodedot * cn + xpd * sn + ypd * cn * ci - yp * (nodedot * sn * ci + idot * cn * si),
         ypd * si + yp * idot * ci])
-    dt = tow - v("toc")
-    sqrt_a = v("sqrt_a")
-    clk = (v("af0") + v("af1") * dt + v("af2") * dt * dt
-           + F_REL_S_PER_SQRTM * e * sqrt_a * se - v("tgd"))
-    rate = v("af1") + 2.0 * v("af2") * dt + F_REL_S_PER_SQRTM * e * sqrt_a * ce * edot
+    dt = tow - k.toc
+    clk = k.af0 + k.af1 * dt + k.af2 * dt * dt + k.fes * se - k.tgd
+    rate = k.af1 + k.af2x2 * dt + k.fes * ce * edot
     return pos, vel, clk, rate

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emulator.gps.constellation import C_MPS, enu_matrix, sagnac_rotate
+from emulator.gps.constellation import C_MPS, enu_matrix, row_norms, sagnac_rotate
 
 MIN_SATELLITES = 4
 
@@ -98,12 +98,12 @@ def _iterate(sat_pos_tx_e_m: np.ndarray, pseudorange_m: np.ndarray,
     b = float(guess_bias_m)
     h = np.empty((n, 4))
     h[:, 3] = 1.0
-    rho = np.linalg.norm(sat - x, axis=1)
+    rho = row_norms(sat - x)
     for it in range(1, max_iterations + 1):
         # flight time from the latest geometric range (not the pseudorange: it holds the clock)
         sat_rx = sagnac_rotate(sat, rho / C_MPS)
         diff = sat_rx - x
-        rho = np.linalg.norm(diff, axis=1)
+        rho = row_norms(diff)
         los = diff / rho[:, None]
         resid = psr - rho - b
         h[:, :3] = -los
@@ -112,7 +112,7 @@ def _iterate(sat_pos_tx_e_m: np.ndarray, pseudorange_m: np.ndarray,
             return None
         x = x + delta[:3]
         b += float(delta[3])
-        rho = np.linalg.norm(sat_rx - x, axis=1)
+        rho = row_norms(sat_rx - x)
         if float(np.linalg.norm(delta)) < tol_m:
             if np.linalg.cond((h.T * w) @ h) > 1e12:
                 return None

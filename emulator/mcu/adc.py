@@ -38,25 +38,38 @@ class AdcChannel:
 
     def read_counts(self) -> int:
         """Convert once and return the 12-bit result (blocks for ``CONVERSION_NS``)."""
-        sched = self._cpu.sched
-        t = sched.now_ns
-        v = float(self._voltage(t))
-        vref = float(self._vref(t))
-        if vref <= 0 or v != v:  # dead reference or NaN input: reads as 0
-            counts = 0
-        else:
-            counts = int(v / vref * 4096.0) if v > 0 else 0
-            if counts > FULL_SCALE:
-                counts = FULL_SCALE
-        self.conversions += 1
-        if counts == 0 or counts == FULL_SCALE:
-            self.clips += 1
-        self.last_counts = counts
-        sched.block(CONVERSION_NS)
-        return counts
+        return self.read_u16() >> 4
 
     def read_u16(self) -> int:
-        return self.read_counts() << 4
+        """One conversion, left-justified to 16 bits (the firmware's call: the whole conversion
+        is here, with ``Scheduler.block`` inlined)."""
+        sched = self._cpu.sched
+        t = sched.now_ns
+        v = self._voltage(t)
+        if v.__class__ is not float:
+            v = float(v)
+        vref = self._vref(t)
+        if vref.__class__ is not float:
+            vref = float(vref)
+        if vref <= 0 or v != v:  # dead reference or NaN input: reads as 0
+            counts = 0
+            self.clips += 1
+        else:
+            counts = int(v / vref * 4096.0) if v > 0 else 0
+            if counts >= FULL_SCALE:
+                counts = FULL_SCALE
+                self.clips += 1
+            elif counts == 0:
+                self.clips += 1
+        self.conversions += 1
+        self.last_counts = counts
+        t += CONVERSION_NS                  # sched.block(CONVERSION_NS)
+        heap = sched._heap
+        if heap and heap[0][0] <= t:
+            sched.run_until(t)
+        else:
+            sched.now_ns = t
+        return counts << 4
 
     @property
     def value(self) -> int:  # CircuitPython AnalogIn.value alias

@@ -49,7 +49,15 @@ class Pin:
             cb = self.on_change
             if cb is not None:
                 cb(level, sched.now_ns)
-            sched.block(self.write_ns)
+            # sched.block(self.write_ns), inlined (the call of every chip-select edge)
+            dt = self.write_ns
+            if dt > 0:
+                t = sched.now_ns + dt
+                heap = sched._heap
+                if heap and heap[0][0] <= t:
+                    sched.run_until(t)
+                else:
+                    sched.now_ns = t
 
     def _set(self, level: bool) -> None:
         if level != self._level:
@@ -129,13 +137,17 @@ class HwTimer:
 
     def _expire(self) -> None:
         self._k = k = self._k + 1          # _schedule_next, inlined (one call per expiry)
-        t = self._start_ns + int(k * self._cycles * 1_000_000_000 // self._cpu.tick_hz)
+        cpu = self._cpu
+        t = self._start_ns + int(k * self._cycles * 1_000_000_000 // cpu.tick_hz)
         self._event = self._sched.call_at(t, self._expire)
         if self._pending:
             self.missed += 1
             return
         self._pending = True
-        self._cpu.interrupt(self._run)
+        if cpu.busy:                       # cpu.interrupt(self._run), inlined
+            cpu.interrupt(self._run)
+        else:
+            cpu.run_firmware(self._run)
 
     def _run(self) -> None:
         self._pending = False
@@ -188,19 +200,22 @@ class EdgeCapture:
 
 
 class BoardClock:
-    """``firmware.hal.Clock``: microseconds since power-on; ``delay_us`` blocks the CPU."""
+    """``firmware.hal.Clock``: microseconds since power-on; ``delay_us`` blocks the CPU.
 
-    __slots__ = ("_cpu", "_epoch_ns")
+    ``epoch_ns`` is the virtual time of the last power-on (the board sets it)."""
 
-    def __init__(self, cpu: Cpu, epoch_ns: Callable[[], int]) -> None:
+    __slots__ = ("_cpu", "_sched", "epoch_ns")
+
+    def __init__(self, cpu: Cpu, epoch_ns: int = 0) -> None:
         self._cpu = cpu
-        self._epoch_ns = epoch_ns
+        self._sched = cpu.sched
+        self.epoch_ns = int(epoch_ns)
 
     def ticks_us(self) -> int:
         cpu = self._cpu
         if not cpu._skew:               # a nominal crystal: local time is virtual time
-            return (cpu.sched.now_ns - self._epoch_ns()) // 1000
-        return (cpu.local_ns(cpu.sched.now_ns) - cpu.local_ns(self._epoch_ns())) // 1000
+            return (self._sched.now_ns - self.epoch_ns) // 1000
+        return (cpu.local_ns(self._sched.now_ns) - cpu.local_ns(self.epoch_ns)) // 1000
 
     def delay_us(self, us: int) -> None:
         if us < 0:

@@ -119,12 +119,21 @@ class SpiMaster:
             raise ValueError(f"{self.name}: out_buf and in_buf must have the same length")
         # _xfer(bytes(out_buf)), inlined: this is the call of every sensor read
         cfg = self.cfg
-        if cfg.bits == 16 and n % 2:
+        bits = cfg.bits
+        if bits == 16 and n % 2:
             raise ValueError(f"{self.name}: 16-bit mode needs an even number of bytes")
         if not n:
             in_buf[:] = b""
             return
         sched = self._sched
-        dur = ((n * 8 // cfg.bits) * self._word_ns_x1000) // 1000
-        in_buf[:] = self.bus.transfer(cfg, bytes(out_buf), sched.now_ns, dur)
-        sched.block(dur)
+        t = sched.now_ns
+        dur = ((n * 8 // bits) * self._word_ns_x1000) // 1000
+        in_buf[:] = self.bus.transfer(cfg, out_buf if out_buf.__class__ is bytes else bytes(out_buf),
+                                      t, dur)
+        # sched.block(dur), inlined (dur > 0: n > 0)
+        t = sched.now_ns + dur
+        heap = sched._heap
+        if heap and heap[0][0] <= t:
+            sched.run_until(t)
+        else:
+            sched.now_ns = t

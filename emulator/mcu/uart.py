@@ -186,25 +186,27 @@ class Uart:
             return 0
         now = self._sched.now_ns
         runs = self._tx_runs
-        free = self.tx_capacity          # = tx_free(), inlined
-        if runs:
-            start, data, _ = runs[-1]
-            unsent = len(data) - ((now - start) * PS_PER_NS) // self._byte_ps
-            if unsent > 0:
-                free -= unsent
         size = len(buf)
-        n = size if size < free else free
+        if runs:
+            last = runs[-1]
+            data = last[1]
+            unsent = len(data) - ((now - last[0]) * PS_PER_NS) // self._byte_ps
+            if unsent > 0:
+                # the last run is still on the line (its end is after now): append to it
+                free = self.tx_capacity - unsent           # = tx_free(), inlined
+                n = size if size < free else free
+                if n < size:
+                    self.counters["tx_rejected"] += size - n
+                if n == 0:
+                    return 0
+                data += buf if n == size and buf.__class__ is bytes else bytes(buf[:n])
+                self.counters["tx_bytes"] += n
+                return n
+        n = size if size < self.tx_capacity else self.tx_capacity
         if n < size:
             self.counters["tx_rejected"] += size - n
         if n == 0:
             return 0
-        if runs:
-            last = runs[-1]
-            end = last[0] - (-(len(last[1]) * self._byte_ps) // PS_PER_NS)
-            if end > now:
-                last[1] += bytes(buf[:n])
-                self.counters["tx_bytes"] += n
-                return n
         runs.append([now, bytearray(buf[:n]), 0])
         self.counters["tx_bytes"] += n
         return n
@@ -225,7 +227,9 @@ class Uart:
         return self.tx_capacity - self.tx_free() if self.enabled else 0
 
     def read(self, nbytes: int | None = None) -> bytes | None:
-        self._sync(self._sched.now_ns)
+        now = self._sched.now_ns
+        if now >= self._rx_next_ns:         # a character may have completed: _sync
+            self._sync(now)
         fifo = self._fifo
         if self._rsr:
             fifo += self._rsr               # OERR: the fifth character, readable after the four
@@ -253,7 +257,9 @@ class Uart:
 
     def overrun_error(self) -> bool:
         """UxSTA.OERR: set by an overrun, stays set (receiver stopped) until ``clear_overrun``."""
-        self._sync(self._sched.now_ns)
+        now = self._sched.now_ns
+        if now >= self._rx_next_ns:
+            self._sync(now)
         return self._oerr
 
     def clear_overrun(self) -> None:
@@ -472,11 +478,16 @@ class Uart:
         interrupt run by ``run_firmware`` at top level (not nested in other firmware) with no
         other callback pending and no reset requested."""
         sched = self._sched
+        heap = sched._heap
         counters = self.counters
         gen = cpu.generation
-        while (self._handler is h and not self._oerr and not cpu._pending
+        pending = cpu._pending
+        fifo = self._fifo            # (replaced only by a reset, which ends the loop first)
+        runs = self._rx_runs         # (likewise)
+        depth = self.rx_depth
+        while (self._handler is h and not self._oerr and not pending
                and not cpu.reset_requested and cpu.generation == gen
-               and self._irq_trigger - len(self._fifo) <= 1):
+               and self._irq_trigger - len(fifo) <= 1):
             t = self._rx_next_ns
             if t <= 0:
                 t = self._next_arrival_ns(1)
@@ -486,12 +497,28 @@ class Uart:
                 return
             if t < sched.now_ns:                   # call_at clamps to now (after what is due now)
                 t = sched.now_ns
-            if not sched.quiet_until(t):
+            # sched.quiet_until(t), inlined
+            if t > sched.limit_ns or (heap and heap[0][0] <= t):
                 return
             sched.now_ns = t
             sched.events_run += 1                  # the _irq_check event it stands for
-            self._sync(t)
-            if not (len(self._fifo) >= self._irq_trigger or self._oerr):
+            # self._sync(t) for its usual case, inlined: exactly the next character of the first
+            # run completes at t and the FIFO has room for it
+            run = runs[0] if runs else None
+            if run is not None and self.enabled and len(fifo) < depth:
+                start, data, taken, byte_ps = run
+                size = len(data)
+                arrived = ((t - start) * PS_PER_NS) // byte_ps
+                if arrived == taken + 1 and arrived < size:
+                    run[2] = arrived
+                    fifo.append(data[taken])
+                    counters["rx_bytes"] += 1
+                    self._rx_next_ns = start + ((arrived + 1) * byte_ps + PS_PER_NS - 1) // PS_PER_NS
+                else:
+                    self._sync(t)
+            else:
+                self._sync(t)
+            if not (len(fifo) >= self._irq_trigger or self._oerr):
                 return                             # (_irq_check would re-arm: _arm does)
             counters["rx_irqs"] += 1
             h()

@@ -130,10 +130,25 @@ class Adi_ADIS16100:
         """CS falling edge: the ADC samples the channel selected by the previous frame."""
         self._selected = True
         self._words_in_frame = 0
-        ch = (self._control >> ADDR_SHIFT) & 3
+        control = self._control
+        ch = (control >> ADDR_SHIFT) & 3
         if self.stuck and self.last_out[ch] is not None:
             self._out = self.last_out[ch]
             self.stuck_reads += 1
+            return
+        if ch == CH_GYRO and not control & CODING_BIT:
+            # the usual conversion (_convert's gyro branch, two's complement), inlined
+            try:
+                code = round((self.rate_dps + SUPPLY_SENSITIVITY_DPS_PER_V
+                              * (self.supply_v - SUPPLY_NOMINAL_V)) * _LSB_PER_DPS)
+            except (ValueError, OverflowError):       # NaN/inf input: a railed output
+                self._fault("bad_input")
+                out = self._out = ch << 12 | 0x7FF
+            else:
+                code = -RATE_SATURATION_LSB if code < -RATE_SATURATION_LSB else (
+                    RATE_SATURATION_LSB if code > RATE_SATURATION_LSB else code)
+                out = self._out = code & 0x0FFF
+            self.last_out[0] = out
             return
         try:
             self._out = self._convert()
@@ -150,8 +165,13 @@ class Adi_ADIS16100:
         n = len(mosi)
         if n == 2 and not self._words_in_frame:         # the normal case: one word per frame
             self._words_in_frame = 1
-            self._take((mosi[0] << 8) | mosi[1])
-            return self._out.to_bytes(2, "big")
+            word = (mosi[0] << 8) | mosi[1]
+            if word & WRITE_BIT and not word & RESERVED_MASK:     # _take(word), inlined
+                self._control = word & ((3 << ADDR_SHIFT) | CODING_BIT)
+            else:
+                self._take(word)
+            out = self._out
+            return bytes((out >> 8, out & 0xFF))
         if n & 1:
             self._fault("partial_word")
         out = bytearray(n)
