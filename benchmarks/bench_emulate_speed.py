@@ -9,7 +9,10 @@ the tree. Per launch: wall time (launch to exit) and the child's CPU time (user 
 the ratios this / reference, and whether the two trees wrote the same link and truth bytes
 (``cmp``: same seed -> same bytes).
 
-    python benchmarks/bench_emulate_speed.py [--reference DIR] [--repeats 3] [--duration S]
+    python benchmarks/bench_emulate_speed.py [--reference DIR ...] [--repeats 3] [--duration S]
+
+``--reference`` may be given more than once (e.g. the issue's commit and main): all trees are
+launched in turn, and each is compared with this tree.
 
 Quote ``uptime``'s load (printed before and after) with the figures: the machine is shared.
 """
@@ -73,17 +76,19 @@ def same_outputs(a: Path, b: Path) -> dict[str, bool]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--reference", type=Path, help="a checkout to compare with (alternating)")
+    ap.add_argument("--reference", type=Path, action="append", default=[],
+                    help="a checkout to compare with (alternating; may be repeated)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--duration", type=float, default=None, help="virtual s (default: the scenario's 600 s)")
     ap.add_argument("--extra", default="", help="more emulate options, e.g. '--seed 2'")
     args = ap.parse_args()
-    if args.reference is not None and not (args.reference / "insboard" / "cli.py").is_file():
-        print(f"--reference {args.reference}: not an insboard checkout", file=sys.stderr)
-        return 2
-    trees = {"this": ROOT}
-    if args.reference is not None:
-        trees = {"reference": args.reference.resolve(), "this": ROOT}
+    trees: dict[str, Path] = {}
+    for ref in args.reference:
+        if not (ref / "insboard" / "cli.py").is_file():
+            print(f"--reference {ref}: not an insboard checkout", file=sys.stderr)
+            return 2
+        trees[f"ref{len(trees) + 1}"] = ref.resolve()
+    trees["this"] = ROOT
     for tree in trees.values():
         compile_tree(tree)
     virtual_s = args.duration or 600.0
@@ -94,20 +99,23 @@ def main() -> int:
             for name, tree in trees.items():
                 wall, cpu = emulate(tree, Path(tmp) / name, args.duration, args.extra.split())
                 res[name].append((wall, cpu))
-                print(f"run {i + 1} {name:>9}: wall {wall:6.2f} s ({virtual_s / wall:5.1f}x), "
+                print(f"run {i + 1} {name:>5}: wall {wall:6.2f} s ({virtual_s / wall:5.1f}x), "
                       f"CPU {cpu:6.2f} s ({virtual_s / cpu:5.1f}x)", flush=True)
-        same = same_outputs(Path(tmp) / "reference", Path(tmp) / "this") if len(trees) > 1 else {}
+        same = {k: same_outputs(Path(tmp) / k, Path(tmp) / "this") for k in trees if k != "this"}
     print(f"load after: {_load()}")
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
            for k, v in res.items()}
     for k, (w, c) in med.items():
-        print(f"median {k:>9}: wall {w:.2f} s = {virtual_s / w:.1f}x real time, CPU {c:.2f} s = "
+        print(f"median {k:>5}: wall {w:.2f} s = {virtual_s / w:.1f}x real time, CPU {c:.2f} s = "
               f"{virtual_s / c:.1f}x per CPU second  ({trees[k]})")
-    if len(trees) > 1:
-        (rw, rc), (tw, tc) = med["reference"], med["this"]
-        print(f"this / reference: wall {tw / rw:.3f}, CPU {tc / rc:.3f}  "
-              f"(speed-up {rw / tw:.2f}x wall, {rc / tc:.2f}x CPU)")
-        print("same bytes as the reference: " + ", ".join(f"{k} {v}" for k, v in same.items()))
+    tw, tc = med["this"]
+    for k in trees:
+        if k == "this":
+            continue
+        rw, rc = med[k]
+        print(f"this / {k}: wall {tw / rw:.3f}, CPU {tc / rc:.3f}  "
+              f"(speed-up {rw / tw:.2f}x wall, {rc / tc:.2f}x CPU); same bytes as {k}: "
+              + ", ".join(f"{n} {v}" for n, v in same[k].items()))
     return 0
 
 

@@ -359,7 +359,10 @@ class Board:
 
     def _pitot_v(self, t_ns: int) -> float:
         t_s = t_ns / NS_PER_S
-        return self.pitot.output_v(t_s, self.inputs(t_ns).diff_pressure_pa, self.rails.v5(t_s))
+        inp = self._inputs
+        if inp is None or t_ns - self._inputs_t_ns >= self._refresh_ns:
+            inp = self.inputs(t_ns)
+        return self.pitot.output_v(t_s, inp.diff_pressure_pa, self.rails.v5(t_s))
 
     # ------------------------------------------------------------------- GPS
     def _start_gps(self) -> None:

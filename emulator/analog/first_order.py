@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 
 
+_expm1 = math.expm1
+
+
 class FirstOrderLag:
     """A first-order low-pass; ``update(t_s, u)`` returns y(t_s) for non-decreasing ``t_s``."""
 
-    __slots__ = ("tau_s", "gain", "hold", "bad_inputs", "_t_s", "_u", "_y")
+    __slots__ = ("tau_s", "gain", "_hold", "_step", "bad_inputs", "_t_s", "_u", "_y")
 
     def __init__(self, tau_s: float, gain: float = 1.0, hold: str = "linear") -> None:
         if not tau_s > 0.0:
@@ -27,6 +30,16 @@ class FirstOrderLag:
         self._t_s: float | None = None
         self._u = 0.0
         self._y = 0.0
+
+    @property
+    def hold(self) -> str:
+        """``"linear"`` (first-order hold) or ``"step"``."""
+        return self._hold
+
+    @hold.setter
+    def hold(self, hold: str) -> None:
+        self._hold = hold
+        self._step = hold == "step"
 
     def reset(self, t_s: float, u: float, y: float | None = None) -> None:
         """Restart at ``t_s`` with input ``u`` and output ``y`` (default: settled, gain·u)."""
@@ -52,8 +65,8 @@ class FirstOrderLag:
         y = self._y
         if h > 0.0:
             k, x = self.gain, h / self.tau_s
-            rise = -math.expm1(-x)                  # 1 - e^(-h/tau), accurate for small h
-            if self.hold == "step":
+            rise = -_expm1(-x)                      # 1 - e^(-h/tau), accurate for small h
+            if self._step:
                 y += (k * u - y) * rise
             else:                                   # exact response to a ramp u0 -> u
                 u0 = self._u

@@ -40,11 +40,11 @@ def _reader(i: int, per_ns: bool = False):
         value = self.static_v[name] - self.droop_v[name]     # (dicts: faults change them)
         if self.noise:
             k = self._next
-            rows = self._rows
-            if k >= len(rows):
+            rows = self._rows                # the block, flat: row k's rail i at 3 k + i
+            if k >= self._rows_n:
                 rows = self._refill()
                 k = 0
-            value += noise_v * rows[k][i]
+            value += noise_v * rows[3 * k + i]
             self._next = k + 1
         last_t[i] = t_s
         self._last_v[i] = value
@@ -64,7 +64,8 @@ class Rails:
         self.tolerance = tolerance      # False: every rail exactly nominal (an ideal supply)
         self._static_rng = rng(self.seed, "rails/static")
         self._noise_rng = rng(self.seed, "rails/noise")
-        self._rows: list[list[float]] = []          # the current noise block, as plain floats
+        self._rows: list[float] = []                # the current noise block, as plain floats
+        self._rows_n = 0                            # ... its rows (3 values each)
         self._next = 0
         self._last_t: list[float | None] = [None, None, None]    # per rail (_ORDER): last t_s ...
         self._last_v = [0.0, 0.0, 0.0]                           # ... and the value read then
@@ -86,8 +87,10 @@ class Rails:
         (and that rail's column of it)."""
         return (self.v9, self.v5, self.v3v3)[i](t_s)
 
-    def _refill(self) -> list[list[float]]:
-        self._rows = self._noise_rng.standard_normal((_BLOCK, 3)).tolist()
+    def _refill(self) -> list[float]:
+        block = self._noise_rng.standard_normal((_BLOCK, 3))
+        self._rows = block.ravel().tolist()
+        self._rows_n = block.shape[0]
         self._next = 0
         return self._rows
 

@@ -209,10 +209,14 @@ class ConstellationEphemerides:
         data set broadcast in the 2-hour block of that time."""
         t = np.broadcast_to(np.asarray(gps_s, dtype=float), self.prns.shape)
         lo, hi = float(t.min()), float(t.max())
-        k0 = math.floor(lo / BLOCK_S)
-        if math.floor(hi / BLOCK_S) == k0:    # every time in one block (the usual case)
-            return evaluate(self.for_block(k0), t)
+        if math.isfinite(lo) and math.isfinite(hi):
+            k0 = math.floor(lo / BLOCK_S)
+            if math.floor(hi / BLOCK_S) == k0:    # every time in one block (the usual case)
+                return evaluate(self.for_block(k0), t)
         blocks = np.floor(t / BLOCK_S).astype(np.int64)
+        k0 = int(blocks[0])
+        if np.all(blocks == k0):
+            return evaluate(self.for_block(k0), t)
         pos = np.empty((t.size, 3))
         vel = np.empty((t.size, 3))
         clk = np.empty(t.size)

@@ -57,10 +57,11 @@ class SpiMaster:
         hit = self._cache.get(key)
         old_cpol = self.cfg.cpol
         if hit is not None:
-            self.cfg, self._word_ns_x1000, self.primary, self.secondary = hit
-            if hit[0].cpol != old_cpol:
+            cfg, self._word_ns_x1000, self.primary, self.secondary, sclk_int = hit
+            self.cfg = cfg
+            if cfg.cpol != old_cpol:
                 self._idle_edge()
-            return int(self.cfg.sclk_hz)
+            return sclk_int
         if polarity not in (0, 1) or phase not in (0, 1):
             raise ValueError(f"{self.name}: polarity and phase must be 0 or 1")
         if bits not in (8, 16):
@@ -70,7 +71,7 @@ class SpiMaster:
             if sclk <= limit:
                 self.primary, self.secondary = p, s
                 self._set(sclk, int(polarity), int(phase), int(bits))
-                self._cache[key] = (self.cfg, self._word_ns_x1000, p, s)
+                self._cache[key] = (self.cfg, self._word_ns_x1000, p, s, int(self.cfg.sclk_hz))
                 if self.cfg.cpol != old_cpol:
                     self._idle_edge()
                 return int(sclk)
@@ -126,10 +127,9 @@ class SpiMaster:
             in_buf[:] = b""
             return
         sched = self._sched
-        t = sched.now_ns
         dur = ((n * 8 // bits) * self._word_ns_x1000) // 1000
         in_buf[:] = self.bus.transfer(cfg, out_buf if out_buf.__class__ is bytes else bytes(out_buf),
-                                      t, dur)
+                                      sched.now_ns, dur)
         # sched.block(dur), inlined (dur > 0: n > 0)
         t = sched.now_ns + dur
         heap = sched._heap

@@ -217,9 +217,8 @@ class Uart:
         runs = self._tx_runs
         if not runs:
             return self.tx_capacity
-        start, data, _ = runs[-1]
-        sent = ((self._sched.now_ns - start) * PS_PER_NS) // self._byte_ps
-        unsent = len(data) - sent
+        last = runs[-1]
+        unsent = len(last[1]) - ((self._sched.now_ns - last[0]) * PS_PER_NS) // self._byte_ps
         return self.tx_capacity - unsent if unsent > 0 else self.tx_capacity
 
     def tx_pending(self) -> int:

@@ -61,6 +61,8 @@ WRITE_BIT = 0x8000
 CODING_BIT = 0x0010
 ADDR_SHIFT = 10
 RESERVED_MASK = 0x73EF  # bits 14:12, 9:5, 3:0
+_CONTROL_MASK = (3 << ADDR_SHIFT) | CODING_BIT     # the bits a WRITE word loads
+_WORD_BYTES: dict[int, bytes] = {}                  # DOUT word -> its two bytes (MSB first)
 _LSB_PER_DPS, _LSB_PER_C, _LSB_PER_V = 1.0 / RATE_DPS_PER_LSB, 1.0 / TEMP_C_PER_LSB, 1.0 / AIN_V_PER_LSB
 
 
@@ -167,11 +169,14 @@ class Adi_ADIS16100:
             self._words_in_frame = 1
             word = (mosi[0] << 8) | mosi[1]
             if word & WRITE_BIT and not word & RESERVED_MASK:     # _take(word), inlined
-                self._control = word & ((3 << ADDR_SHIFT) | CODING_BIT)
+                self._control = word & _CONTROL_MASK
             else:
                 self._take(word)
             out = self._out
-            return bytes((out >> 8, out & 0xFF))
+            b = _WORD_BYTES.get(out)             # = out.to_bytes(2, "big"), one object per word
+            if b is None:
+                b = _WORD_BYTES[out] = out.to_bytes(2, "big")
+            return b
         if n & 1:
             self._fault("partial_word")
         out = bytearray(n)

@@ -40,10 +40,14 @@ Faults counted (never raised): ``reserved_address``, ``write_read_only``, ``not_
 
 from __future__ import annotations
 
+import struct
+
 G_MPS2 = 9.80665
 WHO_AM_I, CTRL_REG1, CTRL_REG2, CTRL_REG3, STATUS_REG, OUTX_L = 0x0F, 0x20, 0x21, 0x22, 0x27, 0x28
 READ_BIT, MS_BIT = 0x80, 0x40
 _BURST_XYZ = READ_BIT | MS_BIT | OUTX_L
+_BURST_LE = struct.Struct("<BHHH").pack    # the burst reply: a dummy byte, then X, Y, Z words
+_BURST_BE = struct.Struct(">BHHH").pack
 ODR_HZ = (40, 160, 640, 2560)
 LSB_PER_G = (1024.0, 340.0)
 SELFTEST_LSB = (250, 250, 400)
@@ -132,11 +136,21 @@ class St_LIS3LV02DQ:
             self._fault("bad_input")
             words = list(self._words)
         bdu = self.regs[CTRL_REG2] & 0x40
-        for axis in range(3):
-            self._or[axis] = self._or[axis] or self._da[axis] or missed
-            self._da[axis] = True
-            if not (bdu and self._held[axis] >= 0):
-                self._words[axis] = words[axis]
+        da, ov, out = self._da, self._or, self._words        # per axis, written out
+        ov[0] = ov[0] or da[0] or missed
+        ov[1] = ov[1] or da[1] or missed
+        ov[2] = ov[2] or da[2] or missed
+        da[0] = da[1] = da[2] = True
+        if bdu:
+            held = self._held
+            if held[0] < 0:
+                out[0] = words[0]
+            if held[1] < 0:
+                out[1] = words[1]
+            if held[2] < 0:
+                out[2] = words[2]
+        else:
+            out[0], out[1], out[2] = words[0], words[1], words[2]
 
     def _read(self, addr: int) -> int:
         if OUTX_L <= addr <= OUTX_L + 5:
@@ -206,8 +220,8 @@ class St_LIS3LV02DQ:
         self._or = [False, False, False]
         x, y, z = self._words
         if self.regs[CTRL_REG2] & 0x20:
-            return bytes((0, x >> 8, x & 0xFF, y >> 8, y & 0xFF, z >> 8, z & 0xFF))
-        return bytes((0, x & 0xFF, x >> 8, y & 0xFF, y >> 8, z & 0xFF, z >> 8))
+            return _BURST_BE(0, x, y, z)        # = bytes((0, x >> 8, x & 0xFF, ...)), 16-bit words
+        return _BURST_LE(0, x, y, z)            # = bytes((0, x & 0xFF, x >> 8, ...))
 
     def deselect(self, t_ns: int) -> None:
         self._selected = False
