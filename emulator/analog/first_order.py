@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 
 
+_expm1 = math.expm1
+
+
 class FirstOrderLag:
     """A first-order low-pass; ``update(t_s, u)`` returns y(t_s) for non-decreasing ``t_s``."""
 
-    __slots__ = ("tau_s", "gain", "hold", "bad_inputs", "_t_s", "_u", "_y")
+    __slots__ = ("tau_s", "gain", "_hold", "_step", "bad_inputs", "_t_s", "_u", "_y")
 
     def __init__(self, tau_s: float, gain: float = 1.0, hold: str = "linear") -> None:
         if not tau_s > 0.0:
@@ -28,6 +31,16 @@ class FirstOrderLag:
         self._u = 0.0
         self._y = 0.0
 
+    @property
+    def hold(self) -> str:
+        """``"linear"`` (first-order hold) or ``"step"``."""
+        return self._hold
+
+    @hold.setter
+    def hold(self, hold: str) -> None:
+        self._hold = hold
+        self._step = hold == "step"
+
     def reset(self, t_s: float, u: float, y: float | None = None) -> None:
         """Restart at ``t_s`` with input ``u`` and output ``y`` (default: settled, gain·u)."""
         self._t_s, self._u = float(t_s), float(u)
@@ -39,22 +52,26 @@ class FirstOrderLag:
 
     def update(self, t_s: float, u: float) -> float:
         """Advance to ``t_s`` where the input is ``u``; the first call starts settled."""
-        if not math.isfinite(u):
+        if u - u != 0.0:                            # not math.isfinite(u): NaN or inf
             self.bad_inputs += 1
             u = self._u
-        if self._t_s is None:
+        t0 = self._t_s
+        if t0 is None:
             self.reset(t_s, u)
             return self._y
-        h = t_s - self._t_s
+        h = t_s - t0
         if h < 0.0:
-            raise ValueError(f"time went backwards: {t_s} < {self._t_s}")
+            raise ValueError(f"time went backwards: {t_s} < {t0}")
+        y = self._y
         if h > 0.0:
             k, x = self.gain, h / self.tau_s
-            rise = -math.expm1(-x)                  # 1 - e^(-h/tau), accurate for small h
-            if self.hold == "step":
-                self._y += (k * u - self._y) * rise
+            rise = -_expm1(-x)                      # 1 - e^(-h/tau), accurate for small h
+            if self._step:
+                y += (k * u - y) * rise
             else:                                   # exact response to a ramp u0 -> u
-                self._y = (self._y * (1.0 - rise) + k * self._u * rise
-                           + k * (u - self._u) * (1.0 - rise / x))
-        self._t_s, self._u = t_s, float(u)
-        return self._y
+                u0 = self._u
+                y = y * (1.0 - rise) + k * u0 * rise + k * (u - u0) * (1.0 - rise / x)
+            self._y = y
+        self._t_s = t_s
+        self._u = u if u.__class__ is float else float(u)
+        return y
