@@ -16,11 +16,14 @@ each cell (grade, preset) and profile, N seeds × D seconds of the ``drive`` sce
 
 ``default`` is NavigatorConfig() (what ``insboard host`` runs without --profile); ``matched`` is
 the profile hand-matched to the cell (MATCHED below); any profile name or TOML path works too.
+β: the learned weight of the receiver's report at the end of the runs (mean over seeds; NaN for
+a profile that does not learn it, docs/gps.md "The host side" step 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -40,7 +43,7 @@ def run_cell(grade: str, preset: str, profile: str, seeds: int, duration_s: floa
 
     from host.navigator import NavigatorConfig
 
-    nees_rows, errs, serrs, rejected, resets = [], [], [], 0, 0
+    nees_rows, errs, serrs, rejected, resets, weights = [], [], [], 0, 0, []
     for seed in range(1, seeds + 1):
         cfg = NavigatorConfig() if profile == "default" else NavigatorConfig(model=profile)
         nav, traj, _ = hz.run(scenario, seed=seed, grade=grade, preset=preset,
@@ -58,6 +61,7 @@ def run_cell(grade: str, preset: str, profile: str, seeds: int, duration_s: floa
         if smooth:
             serr, _ = hz.score(nav, traj, nav.smoothed(), warmup_s=warmup_s)
             serrs.append(serr.mean())
+        weights.append(nav.gps_error_summary().get("report_weight", float("nan")))
         rejected += nav.counters["gps_rejected"]
         resets += nav.counters["gps_resets"]
     n = min(len(r) for r in nees_rows)
@@ -70,7 +74,7 @@ def run_cell(grade: str, preset: str, profile: str, seeds: int, duration_s: floa
     return {"bins": [float(np.nanmean(b)) for b in bins], "anees": anees, "band": (lo, hi), "in_band_share": share,
             "anees_in_band": bool(lo <= anees <= hi), "mean_err_m": float(np.mean(errs)),
             "smoothed_mean_m": float(np.mean(serrs)) if serrs else float("nan"),
-            "rejected": rejected, "resets": resets}
+            "rejected": rejected, "resets": resets, "report_weight": float(np.mean(weights))}
 
 
 def main() -> int:
@@ -87,9 +91,9 @@ def main() -> int:
     a = ap.parse_args()
     res = {}
     print(f"{a.scenario}, {a.seeds} seeds × {a.duration:g} s, warm-up {a.warmup:g} s; "
-          "ANEES band = 95 % of χ²(3N)/N")
+          f"ANEES band = 95 % of χ²(3N)/N; load {os.getloadavg()[0]:.1f}")
     hdr = (f"{'grade':9s} {'preset':8s} {'profile':16s} {'ANEES':>7s} {'band':>11s} "
-           f"{'in-band':>7s} {'mean m':>7s} {'smooth m':>8s} {'rej':>4s} {'rst':>4s} {'wall':>5s}")
+           f"{'in-band':>7s} {'mean m':>7s} {'smooth m':>8s} {'rej':>4s} {'rst':>4s} {'β':>4s} {'wall':>5s}")
     print(hdr)
     for grade in a.grades.split(","):
         for preset in a.presets.split(","):
@@ -102,7 +106,8 @@ def main() -> int:
                 lo, hi = r["band"]
                 print(f"{grade:9s} {preset:8s} {name:16s} {r['anees']:7.2f} {lo:5.2f}-{hi:5.2f} "
                       f"{r['in_band_share']:7.2f} {r['mean_err_m']:7.3f} {r['smoothed_mean_m']:8.3f} "
-                      f"{r['rejected']:4d} {r['resets']:4d} {time.perf_counter() - t0:5.0f}",
+                      f"{r['rejected']:4d} {r['resets']:4d} {r['report_weight']:4.2f} "
+                      f"{time.perf_counter() - t0:5.0f}",
                       flush=True)
                 if a.detail:
                     print("    ANEES per 30 s: " + " ".join(f"{x:.1f}" for x in r["bins"]))
@@ -110,6 +115,7 @@ def main() -> int:
             if d and m:
                 print(f"  → default/matched mean error {d['mean_err_m'] / m['mean_err_m']:.2f} "
                       "(target ≤ 1.25)")
+    print(f"load {os.getloadavg()[0]:.1f} (1-min average, at the end)")
     return 0
 
 

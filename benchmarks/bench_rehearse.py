@@ -3,6 +3,9 @@ mean and spread of gps_mean_m, kalman_mean_m, kalman_max_m, smoothed_mean_m, nee
 then one drive-outage run and its horizontal drift at the end of the 30 s GPS outage.
 
     python benchmarks/bench_rehearse.py [--seeds 10] [--duration S] [--out DIR] [--no-baro]
+        [--profile NAME|FILE]
+
+The host runs its default estimation profile (``auto``) unless ``--profile`` says otherwise.
 
 Each run is a subprocess (the real emulator over a real pty), so this takes a while.
 """
@@ -53,8 +56,9 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=None, help="virtual s per run (default: whole scenario)")
     ap.add_argument("--out", default=None)
     ap.add_argument("--no-baro", action="store_true", help="the filter without baro aiding")
+    ap.add_argument("--profile", default=None, help="the host's estimation profile (default: auto)")
     a = ap.parse_args()
-    extra = ["--no-baro"] if a.no_baro else []
+    extra = (["--no-baro"] if a.no_baro else []) + (["--profile", a.profile] if a.profile else [])
     base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_rehearse_"))
     rows = []
     for seed in range(1, a.seeds + 1):

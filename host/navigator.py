@@ -61,6 +61,7 @@ from host.gnss import spp
 from host.estimators.smoother import rts_smooth
 from host.estimators.tight_coupling import COUPLINGS, TightCoupling
 from host.geodesy import ecef_to_geodetic, euler_from_mat_nb, gravity_e, mat_ne
+from host.profile_option import DEFAULT_PROFILE
 from host.samples import BaroSample, GpsFix, ImuSample, MagSample, PitotSample, Pseudoranges
 
 _NAN3 = np.full(3, np.nan)
@@ -78,7 +79,7 @@ _OUTPUT_FIELDS = ("t_s", "valid", "pos", "vel", "mat_eb", "p", "ahrs", "aux", "n
 class NavigatorConfig:
     # "auto" (profiles/auto.toml): learns the GPS error from what the receiver reports and the
     # fixes themselves; "thesis", "tactical", ... or a TOML path: an expert's fixed assumptions
-    model: EstimationModel | str = "thesis"
+    model: EstimationModel | str = DEFAULT_PROFILE
     output_rate_hz: float = 10.0
     imu_rate_hz: float = 100.0             # nominal; actual dt comes from the time stamps
     compass: CompassCalibration | None = None

@@ -1,17 +1,17 @@
 """The ``--profile NAME|FILE`` and ``--coupling tight|loose`` options of ``insboard host``/
 ``rehearse``/``replay``: which estimation model the filter assumes (host/estimators/profiles/
-*.toml or a TOML file) and how it uses the GPS. Without ``--profile`` the filter runs the
-``thesis`` profile (the thesis's white GPS error); ``auto`` learns the GPS error from the
-receiver instead (opt-in until it matches the thesis profile's smoothed accuracy on the thesis
-setting, see docs/gps.md). ``--coupling loose`` (default) fuses the receiver's fixes; ``tight``
-fuses its raw pseudoranges and Doppler (needs RXM-RAW + RXM-EPH: the ``raw`` GPS preset), so the
-filter keeps aiding with fewer than 4 satellites (host/estimators/tight_coupling.py)."""
+*.toml or a TOML file) and how it uses the GPS. Without ``--profile`` the filter runs ``auto``,
+which learns the GPS error from what the receiver reports and from the fixes (docs/gps.md "The
+host side"); ``thesis`` is the thesis's fixed white 7.3 m. ``--coupling loose`` (default)
+fuses the receiver's fixes; ``tight`` fuses its raw pseudoranges and Doppler (needs RXM-RAW +
+RXM-EPH: the ``raw`` GPS preset), so the filter keeps aiding with fewer than 4 satellites
+(host/estimators/tight_coupling.py)."""
 
 from __future__ import annotations
 
 import argparse
 
-DEFAULT_PROFILE = "thesis"
+DEFAULT_PROFILE = "auto"
 DEFAULT_COUPLING = "loose"
 
 
@@ -21,7 +21,7 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
     names = ", ".join(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
     parser.add_argument("--profile", metavar="NAME|FILE", default=None,
                         help=f"the filter's estimation profile ({names}, or a TOML file); "
-                             f"default {DEFAULT_PROFILE}; auto learns the GPS error from the receiver")
+                             f"default {DEFAULT_PROFILE}: learns the GPS error from the receiver")
 
 
 def add_coupling_argument(parser: argparse.ArgumentParser) -> None:

@@ -19,7 +19,7 @@ from host.estimators import ekf
 from host.estimators.aiding import Measurement
 from host.estimators.ekf import I_BB, POS
 from host.estimators.gps_error import GM, GpsErrorLearner, augment, block_transition, pad
-from host.estimators.gps_noise import FixNoise, fix_noise
+from host.estimators.gps_noise import FixNoise, ReportCalibration, fix_noise, reported_var_ned
 from host.estimators.model import EstimationModel
 from host.samples import GpsFix
 
@@ -36,9 +36,13 @@ class GpsAiding:
         self._nis_ema = 1.0
         self._nis_n = 0
         self.inflation = 1.0
+        # how informative the reported accuracy is, learned from the innovations (gps_noise.py)
+        self.calib = (ReportCalibration()
+                      if m.gps_report_learn and m.use_receiver_accuracy else None)
+        self._last_pos: tuple | None = None     # (y, H P⁻ Hᵀ, R) of the latest position part
 
     def noise(self, fix: GpsFix, mat_ne: np.ndarray | None) -> FixNoise:
-        return fix_noise(self.model, fix, mat_ne, self.inflation)
+        return fix_noise(self.model, fix, mat_ne, self.inflation, self.calib)
 
     @staticmethod
     def total(noise: FixNoise) -> np.ndarray:
@@ -119,6 +123,8 @@ class GpsAiding:
             y_pos = y_pos + blk.extra[:3]
             h_pos = pad(h_pos, gm=True)
         r = np.diag([sp * sp] * 3) if r_pos is None else r_pos
+        if self.calib is not None:
+            self._last_pos = (y_pos, h_pos @ blk.p @ h_pos.T, r)
         parts = [Measurement("gps_pos", fix.t_s, y_pos, h_pos, r, gate)]
         if vel_rows is not None:
             h_vel = np.zeros((len(vel_rows), n))
@@ -135,6 +141,13 @@ class GpsAiding:
         (NIS/m)·λ²_used (NIS referred to the uninflated R, so λ does not feed back on itself),
         kept within [1, ``gps_max_inflation``²]: the reported accuracy is a floor, never cut."""
         mdl = self.model
+        if self.calib is not None and self._last_pos is not None and fix.source != "pvt":
+            var = reported_var_ned(mdl, fix, fix.sigma_ned_m is not None)
+            if var is not None:
+                y, s, r = self._last_pos
+                self.calib.add(var, self.w, mat_ne @ y, np.einsum("ij,jk,ik->i", mat_ne, s, mat_ne),
+                               np.einsum("ij,jk,ik->i", mat_ne, r, mat_ne))
+            self._last_pos = None
         if self.learner is not None:
             c_ne = mat_ne
             tot = self.total(fix_noise(mdl, fix, c_ne if fix.sigma_ned_m else None))
@@ -153,6 +166,8 @@ class GpsAiding:
                                        "inflation": self.inflation}
         if self.gm_on:
             out.update(white_share=self.w, tau_s=self.tau_s)
+        if self.calib is not None:
+            out.update(report_weight=self.calib.beta)
         return out
 
 

@@ -54,6 +54,7 @@ class EstimationModel:
     gps_nis_adapt: bool = False       # innovation-based R inflation
     gps_nis_window: int = 100         # fixes
     gps_max_inflation: float = 3.0
+    gps_report_learn: bool = False    # learn how informative the reported accuracy is (gps_noise.py)
 
     @classmethod
     def from_dict(cls, d: dict) -> "EstimationModel":
@@ -90,6 +91,7 @@ class EstimationModel:
                 gps_nis_adapt=bool(d.get("gps_nis_adapt", False)),
                 gps_nis_window=int(d.get("gps_nis_window", 100)),
                 gps_max_inflation=float(d.get("gps_max_inflation", 3.0)),
+                gps_report_learn=bool(d.get("gps_report_learn", False)),
             )._checked()
         except KeyError as exc:
             raise ValueError(f"estimation model: missing key {exc.args[0]!r}") from None

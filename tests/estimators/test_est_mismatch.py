@@ -41,3 +41,19 @@ def test_white_receiver_with_a_better_imu_default_stays_consistent():
     assert nav.gps_error_summary()["white_share"] == 1.0
     assert 0.3 < nees.mean() < 15.0, nees.mean()
     assert err.mean() < 2.0 and nav.counters["gps_resets"] == 0
+
+
+def test_white_receiver_whose_report_only_wanders_gets_near_constant_weights():
+    # the thesis preset: white 7.3 m error, a report wandering ~10 % around it (no information):
+    # the default learns to flatten the weights, which costs nothing against trusting the report
+    from dataclasses import replace
+
+    from host.estimators.model import EstimationModel
+    nav, err, nees = _run("thesis", "thesis", "auto", duration_s=300.0)
+    g = nav.gps_error_summary()
+    assert g["report_weight"] < 0.5, g
+    trusting = replace(EstimationModel.load("auto"), gps_report_learn=False)
+    nav_r, err_r, _ = _run("thesis", "thesis", trusting, duration_s=300.0)
+    assert "report_weight" not in nav_r.gps_error_summary()
+    assert err.mean() <= err_r.mean(), (err.mean(), err_r.mean())
+    assert 0.3 < nees.mean() < 15.0, nees.mean()
