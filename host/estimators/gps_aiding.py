@@ -63,7 +63,9 @@ class GpsAiding:
         w_old = self.w
         if self.learner is not None:
             self.w, self.tau_s = self.learner.w, self.learner.tau_s
-        total = self.total(noise)
+        white = self.total(noise)
+        # the correlated share from the report itself (a calibration shrinks only the white one)
+        total = white if noise.reported is None else self.total(noise.reported)
         # at least 1e-4 of the variance correlated: P stays invertible (the smoother) when white
         self.cov_e = max(1.0 - self.w, 1e-4) * total
         inj = None
@@ -76,7 +78,7 @@ class GpsAiding:
             if up_e is not None:
                 j[I_BB] = -up_e
             inj = j @ ((w_old - self.w) * total) @ j.T
-        return self.w * total, inj
+        return self.w * white, inj
 
     def start(self, noise: FixNoise, p: np.ndarray, initialised: bool,
               up_e: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -98,7 +100,8 @@ class GpsAiding:
         q[POS, :] = 0.0
         q[:, POS] = 0.0
         cov_b = self.cov_e
-        q[POS, POS] = self.total(noise)
+        q[POS, POS] = (self.total(noise) if noise.reported is None
+                       else self.w * self.total(noise) + (1.0 - self.w) * self.total(noise.reported))
         q[GM, GM] = cov_b
         q[POS, GM] = -cov_b
         q[GM, POS] = -cov_b

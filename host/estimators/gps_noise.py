@@ -29,6 +29,8 @@ class FixNoise:
     r_pos_e_m2: np.ndarray | None   # (3, 3) ECEF covariance, or None: isotropic pos_sigma_m²
     pos_sigma_m: float              # rms per-axis σ (initialisation, resets)
     vel_sigma_mps: float
+    reported: "FixNoise | None" = None   # with a calibration: the unshrunk report (the
+                                         # Gauss-Markov share keeps it, gps_aiding.py)
 
 
 class ReportCalibration:
@@ -48,8 +50,10 @@ class ReportCalibration:
     residual scatter. β̂ = γ/α is the share of the report's variation that is real (1: the
     report tracks the error; 0: its variation is noise), combined with the prior β ~ N(1,
     ``prior_sd``²) — trust the receiver until its fixes say otherwise — as the posterior mean,
-    kept in [0, 1]. The used variance is then m + β·(v − m): the level stays the report's (the
-    NIS inflation corrects an optimistic one), only the epoch-to-epoch weighting is shrunk.
+    kept in [0, 1]. The white share of the fix's variance (its R) is then w·(m + β·(v − m)):
+    the level stays the report's (the NIS inflation corrects an optimistic one), only the
+    epoch-to-epoch weighting is shrunk; the innovations identify R, so the correlated
+    (Gauss-Markov) share keeps the report as it is.
     """
 
     def __init__(self, window: int = 300, prior_sd: float = 1.0, min_samples: int = 10) -> None:
@@ -137,10 +141,12 @@ def fix_noise(model: EstimationModel, fix: GpsFix, mat_ne: np.ndarray | None,
         var = reported_var_ned(model, fix, gst)
         if var is None:
             return FixNoise(None, sp, sv)
-        s2 = calib.shrink(var) * (k * k)
+        raw, s2 = var * (k * k), calib.shrink(var) * (k * k)
         if gst:
-            return FixNoise((mat_ne.T * s2) @ mat_ne, math.sqrt(float(s2.mean())), sv)
-        return FixNoise(None, math.sqrt(float(s2.mean())), sv)
+            return FixNoise((mat_ne.T * s2) @ mat_ne, math.sqrt(float(s2.mean())), sv,
+                            FixNoise((mat_ne.T * raw) @ mat_ne, math.sqrt(float(raw.mean())), sv))
+        return FixNoise(None, math.sqrt(float(s2.mean())), sv,
+                        FixNoise(None, math.sqrt(float(raw.mean())), sv))
     if gst:
         s2 = [(max(s, fp) * k) ** 2 for s in fix.sigma_ned_m]
         r = (mat_ne.T * s2) @ mat_ne

@@ -100,3 +100,18 @@ def test_fix_noise_uses_the_calibrated_variance_but_not_for_the_hosts_own_pvt():
     np.testing.assert_allclose(np.diag(c @ n.r_pos_e_m2 @ c.T), want, rtol=1e-9)
     pvt = fix_noise(ACC, _fix(3.0 * math.sqrt(3), 0.03, source="pvt"), None, calib=cal)
     assert pvt.pos_sigma_m == pytest.approx(3.0)
+
+
+def test_the_calibration_shrinks_the_white_share_only():
+    # the innovations identify R (the white share); the Gauss-Markov share keeps the report
+    from host.estimators.gps_aiding import GpsAiding
+
+    cal = _calibrated(informative=False)
+    model = replace(EstimationModel.load("auto"), gps_white_share=0.25, gps_error_model="gauss-markov")
+    aid = GpsAiding(model)
+    n = fix_noise(model, _fix(3.0 * math.sqrt(3), 0.03), None, calib=cal)
+    r, inj = aid.split(n, False, 19, None)
+    shrunk, raw = cal.shrink(np.full(3, 9.0)).mean(), 9.0
+    np.testing.assert_allclose(np.diag(r), 0.25 * shrunk, rtol=1e-9)
+    np.testing.assert_allclose(np.diag(aid.cov_e), 0.75 * raw, rtol=1e-9)
+    assert inj is None
