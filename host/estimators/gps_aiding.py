@@ -19,7 +19,7 @@ from host.estimators import ekf
 from host.estimators.aiding import Measurement
 from host.estimators.ekf import I_BB, POS
 from host.estimators.gps_error import GM, GpsErrorLearner, augment, block_transition, pad
-from host.estimators.gps_noise import FixNoise, fix_noise
+from host.estimators.gps_noise import FixNoise, ReportCalibration, fix_noise, reported_var_ned
 from host.estimators.model import EstimationModel
 from host.samples import GpsFix
 
@@ -36,9 +36,13 @@ class GpsAiding:
         self._nis_ema = 1.0
         self._nis_n = 0
         self.inflation = 1.0
+        # how informative the reported accuracy is, learned from the innovations (gps_noise.py)
+        self.calib = (ReportCalibration()
+                      if m.gps_report_learn and m.use_receiver_accuracy else None)
+        self._last_pos: tuple | None = None     # (y, H P⁻ Hᵀ, R) of the latest position part
 
     def noise(self, fix: GpsFix, mat_ne: np.ndarray | None) -> FixNoise:
-        return fix_noise(self.model, fix, mat_ne, self.inflation)
+        return fix_noise(self.model, fix, mat_ne, self.inflation, self.calib)
 
     @staticmethod
     def total(noise: FixNoise) -> np.ndarray:
@@ -59,7 +63,9 @@ class GpsAiding:
         w_old = self.w
         if self.learner is not None:
             self.w, self.tau_s = self.learner.w, self.learner.tau_s
-        total = self.total(noise)
+        white = self.total(noise)
+        # the correlated share from the report itself (a calibration shrinks only the white one)
+        total = white if noise.reported is None else self.total(noise.reported)
         # at least 1e-4 of the variance correlated: P stays invertible (the smoother) when white
         self.cov_e = max(1.0 - self.w, 1e-4) * total
         inj = None
@@ -72,7 +78,7 @@ class GpsAiding:
             if up_e is not None:
                 j[I_BB] = -up_e
             inj = j @ ((w_old - self.w) * total) @ j.T
-        return self.w * total, inj
+        return self.w * white, inj
 
     def start(self, noise: FixNoise, p: np.ndarray, initialised: bool,
               up_e: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -94,7 +100,8 @@ class GpsAiding:
         q[POS, :] = 0.0
         q[:, POS] = 0.0
         cov_b = self.cov_e
-        q[POS, POS] = self.total(noise)
+        q[POS, POS] = (self.total(noise) if noise.reported is None
+                       else self.w * self.total(noise) + (1.0 - self.w) * self.total(noise.reported))
         q[GM, GM] = cov_b
         q[POS, GM] = -cov_b
         q[GM, POS] = -cov_b
@@ -119,6 +126,8 @@ class GpsAiding:
             y_pos = y_pos + blk.extra[:3]
             h_pos = pad(h_pos, gm=True)
         r = np.diag([sp * sp] * 3) if r_pos is None else r_pos
+        if self.calib is not None:
+            self._last_pos = (y_pos, h_pos @ blk.p @ h_pos.T, r)
         parts = [Measurement("gps_pos", fix.t_s, y_pos, h_pos, r, gate)]
         if vel_rows is not None:
             h_vel = np.zeros((len(vel_rows), n))
@@ -135,6 +144,13 @@ class GpsAiding:
         (NIS/m)·λ²_used (NIS referred to the uninflated R, so λ does not feed back on itself),
         kept within [1, ``gps_max_inflation``²]: the reported accuracy is a floor, never cut."""
         mdl = self.model
+        if self.calib is not None and self._last_pos is not None and fix.source != "pvt":
+            var = reported_var_ned(mdl, fix, fix.sigma_ned_m is not None)
+            if var is not None:
+                y, s, r = self._last_pos
+                self.calib.add(var, self.w, mat_ne @ y, np.einsum("ij,jk,ik->i", mat_ne, s, mat_ne),
+                               np.einsum("ij,jk,ik->i", mat_ne, r, mat_ne))
+            self._last_pos = None
         if self.learner is not None:
             c_ne = mat_ne
             tot = self.total(fix_noise(mdl, fix, c_ne if fix.sigma_ned_m else None))
@@ -153,6 +169,8 @@ class GpsAiding:
                                        "inflation": self.inflation}
         if self.gm_on:
             out.update(white_share=self.w, tau_s=self.tau_s)
+        if self.calib is not None:
+            out.update(report_weight=self.calib.beta)
         return out
 
 
