@@ -42,7 +42,7 @@ class AdcChannel:
 
     def read_u16(self) -> int:
         """One conversion, left-justified to 16 bits (the firmware's call: the whole conversion
-        is here, with ``Scheduler.block`` inlined)."""
+        is here)."""
         sched = self._cpu.sched
         t = sched.now_ns
         v = self._voltage(t)
@@ -63,12 +63,7 @@ class AdcChannel:
                 self.clips += 1
         self.conversions += 1
         self.last_counts = counts
-        t += CONVERSION_NS                  # sched.block(CONVERSION_NS)
-        heap = sched._heap
-        if heap and heap[0][0] <= t:
-            sched.run_until(t)
-        else:
-            sched.now_ns = t
+        sched.block(CONVERSION_NS)
         return counts << 4
 
     @property

@@ -49,15 +49,7 @@ class Pin:
             cb = self.on_change
             if cb is not None:
                 cb(level, sched.now_ns)
-            # sched.block(self.write_ns), inlined (the call of every chip-select edge)
-            dt = self.write_ns
-            if dt > 0:
-                t = sched.now_ns + dt
-                heap = sched._heap
-                if heap and heap[0][0] <= t:
-                    sched.run_until(t)
-                else:
-                    sched.now_ns = t
+            sched.block(self.write_ns)
 
     def _set(self, level: bool) -> None:
         if level != self._level:

@@ -130,10 +130,4 @@ class SpiMaster:
         dur = ((n * 8 // bits) * self._word_ns_x1000) // 1000
         in_buf[:] = self.bus.transfer(cfg, out_buf if out_buf.__class__ is bytes else bytes(out_buf),
                                       sched.now_ns, dur)
-        # sched.block(dur), inlined (dur > 0: n > 0)
-        t = sched.now_ns + dur
-        heap = sched._heap
-        if heap and heap[0][0] <= t:
-            sched.run_until(t)
-        else:
-            sched.now_ns = t
+        sched.block(dur)

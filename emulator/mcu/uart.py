@@ -477,7 +477,6 @@ class Uart:
         interrupt run by ``run_firmware`` at top level (not nested in other firmware) with no
         other callback pending and no reset requested."""
         sched = self._sched
-        heap = sched._heap
         counters = self.counters
         gen = cpu.generation
         pending = cpu._pending
@@ -496,8 +495,7 @@ class Uart:
                 return
             if t < sched.now_ns:                   # call_at clamps to now (after what is due now)
                 t = sched.now_ns
-            # sched.quiet_until(t), inlined
-            if t > sched.limit_ns or (heap and heap[0][0] <= t):
+            if not sched.quiet_until(t):
                 return
             sched.now_ns = t
             sched.events_run += 1                  # the _irq_check event it stands for
