@@ -42,8 +42,10 @@ from typing import Any
 import numpy as np
 import pymap3d
 from pynmeagps import NMEAReader
+from pynmeagps.nmeahelpers import calc_checksum as calc_nmea_checksum
 from pynmeagps.nmeahelpers import dmm2ddd
 from pyubx2 import UBXReader
+from pyubx2.ubxhelpers import calc_checksum as calc_ubx_checksum
 from pyubx2.ubxtypes_core import SCALROUND
 
 from host.gnss.ephemeris import EphemerisError, EphemerisStore, from_rxm_eph, satellite_state
@@ -92,11 +94,7 @@ def _parse_nav_sol(raw: bytes) -> _NavSol | None:
     and rejects it when it is bad)."""
     if len(raw) != 60 or raw[2] != 0x01 or raw[3] != 0x06 or raw[4] != 52 or raw[5] != 0:
         return None
-    a = b = 0
-    for byte in raw[2:58]:                      # UBX Fletcher-8 over class … payload
-        a = (a + byte) & 0xFF
-        b = (b + a) & 0xFF
-    if raw[58] != a or raw[59] != b:
+    if calc_ubx_checksum(raw[2:58]) != raw[58:60]:     # Fletcher-8 over class … payload
         return None
     return _NavSol(_NAV_SOL.unpack_from(raw, 6))
 
@@ -137,10 +135,8 @@ def _parse_gga(raw: bytes) -> _Gga | None:
     hms = m.group(2)
     if not (int(hms[0:2]) < 24 and int(hms[2:4]) < 60 and int(hms[4:6]) < 60):
         return None
-    check = 0
-    for byte in raw[1:raw.index(b"*")]:
-        check ^= byte
-    return _Gga(m) if check == int(m.group(12), 16) else None
+    check = calc_nmea_checksum(raw[1:raw.index(b"*")].decode())
+    return _Gga(m) if check == m.group(12).decode().upper() else None
 
 
 def _num(value: Any) -> float | None:
