@@ -38,12 +38,8 @@ MIN_START_SATELLITES = 4
 
 def _fresh_clock(p: np.ndarray) -> np.ndarray:
     """``p`` with the clock states' block at the start σ and uncorrelated with the rest."""
-    p = p.copy()
     k = pa.GNSS_STATES
-    p[-k:, :] = 0.0
-    p[:, -k:] = 0.0
-    p[-k:, -k:] = np.diag(np.square(START_SIGMA))
-    return p
+    return pa.pad_covariance(p[:-k, :-k], np.diag(np.square(START_SIGMA)))
 
 
 class TightCoupling:
